@@ -1,0 +1,549 @@
+//! Chunk allocators for per-worker build memory (Shevtsov et al. 2007,
+//! section 4.3): memory is a list of large chunks, a request moves an end
+//! index, and [`reset`](ChunkStack::reset) keeps every chunk for the next
+//! frame, so after the first frame a same-sized build allocates nothing.
+//!
+//! Both allocators hand out indices, not references: a [`Span`] names a run of
+//! elements in a [`ChunkStack`], a `usize` names one element of a
+//! [`ChunkPool`]. Nothing borrowed from an allocator outlives a call, so
+//! `reset(&mut self)` is trivially safe, and the code is safe Rust on boxed
+//! slices.
+//!
+//! - [`ChunkStack`]: a LIFO stack of runs, for primitive-index lists. A
+//!   left-first build allocates a node's child lists, recurses into the left
+//!   child, and releases lists in reverse order; a worst-case-sized list is
+//!   [`shrink`](ChunkStack::shrink)ed once it is written.
+//! - [`ChunkPool`]: grow-only, for tree nodes; indices are dense (0, 1, 2, ...).
+//!
+//! ```
+//! use kdray_runtime::{ChunkPool, ChunkStack};
+//!
+//! let mut lists = ChunkStack::<u32>::new(1 << 16);
+//! let mut parent = lists.alloc(4);
+//! lists.get_mut(parent).copy_from_slice(&[7, 3, 9, 1]);
+//! let mut left = lists.alloc(4); // worst case: every primitive goes left
+//! let (read, write) = lists.read_write(parent, left);
+//! let mut n = 0;
+//! for &prim in read.iter().filter(|&&p| p < 8) {
+//!     write[n] = prim;
+//!     n += 1;
+//! }
+//! lists.shrink(&mut left, n);
+//! assert_eq!(lists.get(left), &[7, 3, 1]);
+//! lists.release(left); // LIFO: the most recent allocation first
+//! lists.release(parent);
+//!
+//! let mut nodes = ChunkPool::<u64>::new(10);
+//! let root = nodes.push(42);
+//! assert_eq!((root, *nodes.get(root)), (0, 42));
+//! lists.reset(); // the chunks stay for the next frame
+//! nodes.reset();
+//! ```
+
+use std::fmt;
+
+use crate::Error;
+
+/// A run of elements allocated from a [`ChunkStack`]: chunk, start and length.
+/// It never crosses chunks. Valid until it is released or the stack is reset.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub struct Span {
+    /// The chunk the run lies in.
+    chunk: u32,
+    /// The index of the run's first element in its chunk.
+    start: u32,
+    /// The number of elements.
+    len: u32,
+}
+
+impl Span {
+    /// The number of elements.
+    pub fn len(&self) -> usize {
+        self.len as usize
+    }
+
+    /// Whether the span has no elements.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The span's element range within its chunk.
+    fn range(&self) -> std::ops::Range<usize> {
+        self.start as usize..self.start as usize + self.len as usize
+    }
+}
+
+/// One chunk of a [`ChunkStack`]: elements `0..end` are in use.
+struct StackChunk<T> {
+    /// The chunk's elements (its size is `data.len()`).
+    data: Box<[T]>,
+    /// One past the last element in use.
+    end: usize,
+}
+
+/// A LIFO stack allocator of `T` over a list of large chunks.
+///
+/// [`alloc`](Self::alloc) moves the current chunk's end forward;
+/// [`release`](Self::release) moves it back and must be given the most recent
+/// live allocation. When the current chunk cannot hold a request, the next
+/// chunk is used, or one of `max(chunk_len, request)` elements is created;
+/// that is the only time it allocates heap memory. [`reset`](Self::reset)
+/// frees every span and keeps every chunk.
+///
+/// Chunks are filled with `T::default()` once, when created; later
+/// allocations return whatever the elements last held.
+pub struct ChunkStack<T: Copy + Default> {
+    /// The chunks, in the order they are used.
+    chunks: Vec<StackChunk<T>>,
+    /// The chunk allocations come from; chunks after it hold nothing.
+    current: usize,
+    /// The size of a new chunk (unless a request is larger).
+    chunk_len: usize,
+    /// Elements in live spans.
+    used: usize,
+    /// The most elements live at once since `new` or `reset_peak`.
+    peak_used: usize,
+}
+
+impl<T: Copy + Default> ChunkStack<T> {
+    /// An empty stack whose chunks will hold `chunk_len` elements (at least 1);
+    /// it allocates nothing until the first [`alloc`](Self::alloc).
+    pub fn new(chunk_len: usize) -> Self {
+        ChunkStack {
+            chunks: Vec::new(),
+            current: 0,
+            chunk_len: chunk_len.max(1),
+            used: 0,
+            peak_used: 0,
+        }
+    }
+
+    /// Allocates a span of `len` elements holding stale values.
+    ///
+    /// # Panics
+    ///
+    /// If `len > u32::MAX` or a new chunk cannot be allocated (see
+    /// [`try_alloc`](Self::try_alloc)).
+    pub fn alloc(&mut self, len: usize) -> Span {
+        match self.try_alloc(len) {
+            Ok(span) => span,
+            Err(err) => panic!("ChunkStack::alloc: {err}"),
+        }
+    }
+
+    /// Allocates a span of `len` elements holding stale values.
+    ///
+    /// # Errors
+    ///
+    /// [`Error::Capacity`] if `len > u32::MAX` or a new chunk cannot be
+    /// allocated; the stack is unchanged then.
+    pub fn try_alloc(&mut self, len: usize) -> Result<Span, Error> {
+        let len32 = u32::try_from(len).map_err(|_| Error::Capacity { requested: len })?;
+        if len == 0 {
+            // An empty span at the current position; touches no chunk.
+            let start = self.chunks.get(self.current).map_or(0, |c| c.end);
+            return Ok(Span { chunk: self.current as u32, start: start as u32, len: 0 });
+        }
+
+        // Find the chunk: the current one, the next (kept from an earlier
+        // frame) if it is large enough, or a new one inserted after the current.
+        let fits = |chunk: &StackChunk<T>| chunk.data.len() - chunk.end >= len;
+        let chunk = match self.chunks.get(self.current) {
+            None => {
+                self.chunks.push(Self::new_chunk(self.chunk_len.max(len))?);
+                self.current
+            }
+            Some(current) if fits(current) => self.current,
+            Some(_) => {
+                let next = self.current + 1;
+                if !self.chunks.get(next).is_some_and(|c| c.data.len() >= len) {
+                    // Chunks after the current one hold no live span, so
+                    // inserting here moves no live span's chunk index.
+                    let chunk = Self::new_chunk(self.chunk_len.max(len))?;
+                    self.chunks.insert(next, chunk);
+                }
+                next
+            }
+        };
+        self.current = chunk;
+        let target = &mut self.chunks[chunk];
+        debug_assert!(fits(target), "ChunkStack picked a chunk that cannot hold the request");
+        let start = target.end;
+        target.end += len;
+        self.used += len;
+        self.peak_used = self.peak_used.max(self.used);
+        Ok(Span { chunk: chunk as u32, start: start as u32, len: len32 })
+    }
+
+    /// A chunk of `len` default elements.
+    fn new_chunk(len: usize) -> Result<StackChunk<T>, Error> {
+        u32::try_from(len).map_err(|_| Error::Capacity { requested: len })?;
+        let mut data = Vec::new();
+        data.try_reserve_exact(len).map_err(|_| Error::Capacity { requested: len })?;
+        data.resize(len, T::default());
+        Ok(StackChunk { data: data.into_boxed_slice(), end: 0 })
+    }
+
+    /// Whether `span` ends where the current chunk's used part ends, i.e. it
+    /// is the most recent live allocation.
+    fn is_top(&self, span: Span) -> bool {
+        let end = span.start as usize + span.len as usize;
+        match self.chunks.get(span.chunk as usize) {
+            Some(chunk) => span.chunk as usize == self.current && chunk.end == end,
+            None => self.chunks.is_empty() && span.start == 0,
+        }
+    }
+
+    /// Shrinks the most recent allocation to `new_len` elements in place,
+    /// giving the rest back (used after writing a worst-case-sized list).
+    ///
+    /// # Panics
+    ///
+    /// If `new_len > span.len()`; in debug builds, if `span` is not the most
+    /// recent live allocation.
+    pub fn shrink(&mut self, span: &mut Span, new_len: usize) {
+        assert!(
+            new_len <= span.len(),
+            "ChunkStack::shrink: new length {new_len} exceeds the span's {}",
+            span.len()
+        );
+        debug_assert!(
+            self.is_top(*span),
+            "ChunkStack::shrink: {span:?} is not the most recent live allocation"
+        );
+        let freed = span.len() - new_len;
+        if let Some(chunk) = self.chunks.get_mut(span.chunk as usize) {
+            chunk.end -= freed;
+        }
+        self.used -= freed;
+        span.len = new_len as u32;
+    }
+
+    /// Frees `span`, which must be the most recent live allocation (LIFO).
+    ///
+    /// # Panics
+    ///
+    /// In debug builds, if `span` is not the most recent live allocation.
+    /// Release builds do not check; a wrong order then frees the wrong
+    /// elements (never memory unsafety).
+    pub fn release(&mut self, span: Span) {
+        debug_assert!(
+            self.is_top(span),
+            "ChunkStack::release: {span:?} is not the most recent live allocation \
+             (spans must be released in reverse order of allocation)"
+        );
+        if span.is_empty() {
+            return;
+        }
+        if let Some(chunk) = self.chunks.get_mut(span.chunk as usize) {
+            chunk.end = span.start as usize;
+        }
+        self.used -= span.len();
+        // Step back over chunks left empty, to the one the next span follows.
+        while self.current > 0 && self.chunks[self.current].end == 0 {
+            self.current -= 1;
+        }
+    }
+
+    /// Debug check that `span` lies in the used part of its chunk.
+    fn debug_check_live(&self, span: Span) {
+        debug_assert!(
+            span.is_empty()
+                || (span.chunk as usize <= self.current
+                    && span.range().end <= self.chunks[span.chunk as usize].end),
+            "ChunkStack: {span:?} is not live (released, or from before a reset)"
+        );
+    }
+
+    /// The elements of `span`.
+    ///
+    /// # Panics
+    ///
+    /// If `span` lies outside every chunk (it came from another stack); in
+    /// debug builds, if it is not live.
+    pub fn get(&self, span: Span) -> &[T] {
+        if span.is_empty() {
+            return &[];
+        }
+        self.debug_check_live(span);
+        &self.chunks[span.chunk as usize].data[span.range()]
+    }
+
+    /// The elements of `span`, to write.
+    ///
+    /// # Panics
+    ///
+    /// As [`get`](Self::get).
+    pub fn get_mut(&mut self, span: Span) -> &mut [T] {
+        if span.is_empty() {
+            return &mut [];
+        }
+        self.debug_check_live(span);
+        &mut self.chunks[span.chunk as usize].data[span.range()]
+    }
+
+    /// The elements of `read`, to read, and of `write`, to write, at once (a
+    /// splitting pass reads the parent's list and writes a child's).
+    ///
+    /// # Panics
+    ///
+    /// If the spans overlap; otherwise as [`get`](Self::get).
+    pub fn read_write(&mut self, read: Span, write: Span) -> (&[T], &mut [T]) {
+        if write.is_empty() {
+            return (self.get(read), &mut []);
+        }
+        if read.is_empty() {
+            return (&[], self.get_mut(write));
+        }
+        self.debug_check_live(read);
+        self.debug_check_live(write);
+        let (r, w) = (read.range(), write.range());
+        let (rc, wc) = (read.chunk as usize, write.chunk as usize);
+        if rc == wc {
+            assert!(
+                r.end <= w.start || w.end <= r.start,
+                "ChunkStack::read_write: the spans overlap ({read:?} and {write:?})"
+            );
+            let data = &mut self.chunks[rc].data;
+            if r.end <= w.start {
+                let (low, high) = data.split_at_mut(w.start);
+                (&low[r], &mut high[..w.len()])
+            } else {
+                let (low, high) = data.split_at_mut(r.start);
+                (&high[..r.len()], &mut low[w])
+            }
+        } else if rc < wc {
+            let (low, high) = self.chunks.split_at_mut(wc);
+            (&low[rc].data[r], &mut high[0].data[w])
+        } else {
+            let (low, high) = self.chunks.split_at_mut(rc);
+            (&high[0].data[r], &mut low[wc].data[w])
+        }
+    }
+
+    /// Frees every span and keeps every chunk for the next frame.
+    pub fn reset(&mut self) {
+        for chunk in &mut self.chunks {
+            chunk.end = 0;
+        }
+        self.current = 0;
+        self.used = 0;
+    }
+
+    /// Restarts the high-water mark at the elements live now.
+    pub fn reset_peak(&mut self) {
+        self.peak_used = self.used;
+    }
+
+    /// The number of chunks allocated.
+    pub fn chunk_count(&self) -> usize {
+        self.chunks.len()
+    }
+
+    /// The bytes of all chunks together.
+    pub fn capacity_bytes(&self) -> usize {
+        self.chunks.iter().map(|c| c.data.len()).sum::<usize>() * std::mem::size_of::<T>()
+    }
+
+    /// The number of elements in live spans.
+    pub fn used(&self) -> usize {
+        self.used
+    }
+
+    /// The most elements live at once since [`new`](Self::new) or
+    /// [`reset_peak`](Self::reset_peak) ([`reset`](Self::reset) keeps it).
+    pub fn peak_used(&self) -> usize {
+        self.peak_used
+    }
+}
+
+impl<T: Copy + Default> fmt::Debug for ChunkStack<T> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("ChunkStack")
+            .field("chunks", &self.chunks.len())
+            .field("current", &self.current)
+            .field("chunk_len", &self.chunk_len)
+            .field("used", &self.used)
+            .field("peak_used", &self.peak_used)
+            .finish()
+    }
+}
+
+/// A grow-only pool of `T` in equal chunks of `2^chunk_len_log2` elements
+/// (tree nodes). [`push`](Self::push) returns dense indices 0, 1, 2, ...;
+/// index `i` lives at chunk `i >> chunk_len_log2`, offset
+/// `i & (2^chunk_len_log2 - 1)`. [`reset`](Self::reset) keeps every chunk.
+pub struct ChunkPool<T> {
+    /// The chunks, each of `1 << shift` elements.
+    chunks: Vec<Box<[T]>>,
+    /// log2 of the chunk length.
+    shift: u32,
+    /// Elements pushed since `new` or `reset`.
+    len: usize,
+}
+
+impl<T: Copy + Default> ChunkPool<T> {
+    /// An empty pool with chunks of `2^chunk_len_log2` elements; it allocates
+    /// nothing until the first [`push`](Self::push).
+    ///
+    /// # Panics
+    ///
+    /// If `chunk_len_log2 > 31`.
+    pub fn new(chunk_len_log2: u32) -> Self {
+        assert!(
+            chunk_len_log2 <= 31,
+            "ChunkPool::new: chunk_len_log2 = {chunk_len_log2}, at most 31 is supported"
+        );
+        ChunkPool { chunks: Vec::new(), shift: chunk_len_log2, len: 0 }
+    }
+
+    /// The elements per chunk.
+    fn chunk_len(&self) -> usize {
+        1 << self.shift
+    }
+
+    /// Appends `value` and returns its index (the previous [`len`](Self::len)).
+    /// Allocates only when every chunk is full.
+    pub fn push(&mut self, value: T) -> usize {
+        let index = self.len;
+        let (chunk, offset) = (index >> self.shift, index & (self.chunk_len() - 1));
+        if chunk == self.chunks.len() {
+            self.chunks.push(vec![T::default(); self.chunk_len()].into_boxed_slice());
+        }
+        self.chunks[chunk][offset] = value;
+        self.len += 1;
+        index
+    }
+
+    /// The element at `index`.
+    ///
+    /// # Panics
+    ///
+    /// If `index >= len()`.
+    pub fn get(&self, index: usize) -> &T {
+        assert!(index < self.len, "ChunkPool::get: index {index} out of bounds (len {})", self.len);
+        &self.chunks[index >> self.shift][index & (self.chunk_len() - 1)]
+    }
+
+    /// The element at `index`, to write.
+    ///
+    /// # Panics
+    ///
+    /// If `index >= len()`.
+    pub fn get_mut(&mut self, index: usize) -> &mut T {
+        assert!(
+            index < self.len,
+            "ChunkPool::get_mut: index {index} out of bounds (len {})",
+            self.len
+        );
+        let mask = self.chunk_len() - 1;
+        &mut self.chunks[index >> self.shift][index & mask]
+    }
+
+    /// The number of elements pushed since creation or [`reset`](Self::reset).
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether no element has been pushed since creation or reset.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The elements in index order.
+    pub fn iter(&self) -> impl Iterator<Item = &T> + '_ {
+        self.chunks.iter().flat_map(|chunk| chunk.iter()).take(self.len)
+    }
+
+    /// Forgets every element and keeps every chunk for the next frame.
+    pub fn reset(&mut self) {
+        self.len = 0;
+    }
+
+    /// The number of chunks allocated.
+    pub fn chunk_count(&self) -> usize {
+        self.chunks.len()
+    }
+
+    /// The bytes of all chunks together.
+    pub fn capacity_bytes(&self) -> usize {
+        self.chunks.len() * self.chunk_len() * std::mem::size_of::<T>()
+    }
+}
+
+impl<T> fmt::Debug for ChunkPool<T> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("ChunkPool")
+            .field("len", &self.len)
+            .field("chunks", &self.chunks.len())
+            .field("chunk_len", &(1usize << self.shift))
+            .finish()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn span_len() {
+        let span = Span { chunk: 0, start: 3, len: 4 };
+        assert_eq!((span.len(), span.is_empty(), span.range()), (4, false, 3..7));
+        assert!(Span::default().is_empty());
+    }
+
+    #[test]
+    fn spans_follow_each_other_in_a_chunk() {
+        let mut stack = ChunkStack::<u32>::new(10);
+        let a = stack.alloc(4);
+        let b = stack.alloc(6);
+        assert_eq!((a.chunk, a.start, b.chunk, b.start), (0, 0, 0, 4));
+        let c = stack.alloc(1);
+        assert_eq!((c.chunk, c.start), (1, 0));
+        assert_eq!(stack.chunk_count(), 2);
+        stack.release(c);
+        assert_eq!(stack.current, 0);
+        stack.release(b);
+        stack.release(a);
+        assert_eq!(stack.used(), 0);
+        assert_eq!(stack.peak_used(), 11);
+    }
+
+    #[test]
+    fn empty_spans_touch_nothing() {
+        let mut stack = ChunkStack::<u32>::new(8);
+        let empty = stack.alloc(0);
+        assert_eq!(stack.chunk_count(), 0);
+        assert!(stack.get(empty).is_empty());
+        stack.release(empty);
+        let a = stack.alloc(8);
+        let e = stack.alloc(0);
+        assert!(stack.get_mut(e).is_empty());
+        let (read, write) = stack.read_write(a, e);
+        assert_eq!((read.len(), write.len()), (8, 0));
+        stack.release(e);
+        stack.release(a);
+    }
+
+    #[test]
+    fn oversized_span_is_refused_cleanly() {
+        let mut stack = ChunkStack::<u8>::new(8);
+        let too_big = u32::MAX as usize + 1;
+        assert!(matches!(stack.try_alloc(too_big), Err(Error::Capacity { requested }) if requested == too_big));
+        assert_eq!((stack.chunk_count(), stack.used()), (0, 0));
+    }
+
+    #[test]
+    fn pool_indices_are_dense_across_chunks() {
+        let mut pool = ChunkPool::<u32>::new(2);
+        for i in 0..10 {
+            assert_eq!(pool.push(i as u32 * 3), i);
+        }
+        assert_eq!(pool.chunk_count(), 3);
+        assert_eq!(*pool.get(9), 27);
+        *pool.get_mut(5) = 1;
+        assert_eq!(pool.iter().copied().nth(5), Some(1));
+        assert_eq!(pool.iter().count(), 10);
+        assert_eq!(pool.capacity_bytes(), 3 * 4 * 4);
+    }
+}

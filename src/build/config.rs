@@ -1,0 +1,254 @@
+//! `BuildConfig`: every knob of the builders, with the paper's defaults.
+
+use crate::Error;
+
+/// The costs of the surface area heuristic.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
+pub struct CostModel {
+    /// Cost of one traversal step (default 1).
+    pub cost_traversal: f32,
+    /// Cost of one primitive intersection (default 1.5).
+    pub cost_intersect: f32,
+}
+
+impl Default for CostModel {
+    fn default() -> Self {
+        CostModel {
+            cost_traversal: 1.0,
+            cost_intersect: 1.5,
+        }
+    }
+}
+
+impl CostModel {
+    /// A cost model from its two costs.
+    pub const fn new(cost_traversal: f32, cost_intersect: f32) -> CostModel {
+        CostModel {
+            cost_traversal,
+            cost_intersect,
+        }
+    }
+}
+
+/// Every knob of the kd-tree builders. Start from a preset
+/// ([`BuildConfig::fast`], [`BuildConfig::balanced`], [`BuildConfig::exact`]
+/// or `Default`, which is `fast`) and change fields or use the setters.
+/// [`BuildConfig::validate`] rejects values out of range; every builder calls
+/// it first.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub struct BuildConfig {
+    /// Worker threads; 0 means all the machine has (default 0). At most 1024.
+    pub threads: usize,
+    /// Cost of a traversal step in the SAH (default 1).
+    pub cost_traversal: f32,
+    /// Cost of a primitive intersection in the SAH (default 1.5).
+    pub cost_intersect: f32,
+    /// Fraction of the split cost waived when one side is empty, as in pbrt
+    /// (default 0.5; 0 turns it off; must be in `[0, 1)`).
+    pub empty_bonus: f32,
+    /// Min-max bins per axis in large nodes (default 32; 2 to 4096).
+    pub bins: usize,
+    /// Adaptive skipping: bin only every `max(1, floor(log10 N))`-th
+    /// primitive of a node (default on).
+    pub skipping: bool,
+    /// Nodes with at most this many primitives get an exact SAH sweep over
+    /// every box boundary instead of bins (default 32, the bin count).
+    pub exact_threshold: usize,
+    /// A node with at most this many primitives becomes a leaf (default 1).
+    pub max_leaf_prims: usize,
+    /// Deepest leaf; `None` means `8 + 1.3 * log2 N` (default). Never more
+    /// than 64.
+    pub max_depth: Option<usize>,
+    /// Bins per thread for the initial clustering (default 512).
+    pub cluster_bins_per_thread: usize,
+    /// Clustering makes `threads * cluster_factor` regions (default 1).
+    pub cluster_factor: usize,
+    /// Entries of the task pool (default 256).
+    pub task_pool_capacity: usize,
+    /// Depth, counted inside a region's subtree, down to which a worker
+    /// offers the right child of each split to the task pool (default 6).
+    pub spawn_depth: usize,
+    /// Meshes with fewer triangles are built on one worker without
+    /// clustering (default 20,000).
+    pub serial_threshold: usize,
+    /// Largest heap memory the build may hold for its own structures, in
+    /// bytes; `None` is unlimited (default). A build that would pass it
+    /// stops with [`Error::ResourceLimit`].
+    pub memory_budget: Option<usize>,
+}
+
+impl Default for BuildConfig {
+    fn default() -> Self {
+        Self::fast()
+    }
+}
+
+/// The most threads a build may ask for.
+pub const MAX_THREADS: usize = 1024;
+/// The most bins a build may ask for.
+pub const MAX_BINS: usize = 4096;
+
+impl BuildConfig {
+    /// The paper's builder: 32 min-max bins, adaptive skipping, exact SAH at
+    /// 32 primitives and below.
+    pub const fn fast() -> BuildConfig {
+        BuildConfig {
+            threads: 0,
+            cost_traversal: 1.0,
+            cost_intersect: 1.5,
+            empty_bonus: 0.5,
+            bins: 32,
+            skipping: true,
+            exact_threshold: 32,
+            max_leaf_prims: 1,
+            max_depth: None,
+            cluster_bins_per_thread: 512,
+            cluster_factor: 1,
+            task_pool_capacity: 256,
+            spawn_depth: 6,
+            serial_threshold: 20_000,
+            memory_budget: None,
+        }
+    }
+
+    /// Between fast and exact: 64 bins, no skipping, exact SAH up to 128
+    /// primitives.
+    pub const fn balanced() -> BuildConfig {
+        let mut c = Self::fast();
+        c.bins = 64;
+        c.skipping = false;
+        c.exact_threshold = 128;
+        c
+    }
+
+    /// Settings for the exact O(N log N) builder (`build_exact`); with the
+    /// binned builder it means many bins and no skipping.
+    pub const fn exact() -> BuildConfig {
+        let mut c = Self::fast();
+        c.bins = 256;
+        c.skipping = false;
+        c.exact_threshold = 256;
+        c
+    }
+
+    /// Set the thread count (0 = all).
+    pub const fn with_threads(mut self, threads: usize) -> Self {
+        self.threads = threads;
+        self
+    }
+
+    /// Set the bin count.
+    pub const fn with_bins(mut self, bins: usize) -> Self {
+        self.bins = bins;
+        self
+    }
+
+    /// Turn adaptive skipping on or off.
+    pub const fn with_skipping(mut self, skipping: bool) -> Self {
+        self.skipping = skipping;
+        self
+    }
+
+    /// Set the task-pool capacity.
+    pub const fn with_task_pool_capacity(mut self, capacity: usize) -> Self {
+        self.task_pool_capacity = capacity;
+        self
+    }
+
+    /// Set the memory budget in bytes.
+    pub const fn with_memory_budget(mut self, bytes: Option<usize>) -> Self {
+        self.memory_budget = bytes;
+        self
+    }
+
+    /// The SAH costs as a [`CostModel`].
+    pub fn cost_model(&self) -> CostModel {
+        CostModel::new(self.cost_traversal, self.cost_intersect)
+    }
+
+    /// The depth cap for a mesh of `n` primitives.
+    pub fn max_depth_for(&self, n: usize) -> usize {
+        let d = self.max_depth.unwrap_or_else(|| {
+            (8.0 + 1.3 * (n.max(1) as f64).log2()).round() as usize
+        });
+        d.min(crate::kdtree::MAX_DEPTH)
+    }
+
+    /// Check every field's range.
+    pub fn validate(&self) -> Result<(), Error> {
+        let bad = |field, message: String| Err(Error::Config { field, message });
+        if self.threads > MAX_THREADS {
+            return bad("threads", format!("{} is more than {MAX_THREADS}", self.threads));
+        }
+        if !(self.cost_traversal.is_finite() && self.cost_traversal >= 0.0) {
+            return bad("cost_traversal", format!("{} is not a finite cost >= 0", self.cost_traversal));
+        }
+        if !(self.cost_intersect.is_finite() && self.cost_intersect > 0.0) {
+            return bad("cost_intersect", format!("{} is not a finite cost > 0", self.cost_intersect));
+        }
+        if !(self.empty_bonus >= 0.0 && self.empty_bonus < 1.0) {
+            return bad("empty_bonus", format!("{} is not in [0, 1)", self.empty_bonus));
+        }
+        if !(2..=MAX_BINS).contains(&self.bins) {
+            return bad("bins", format!("{} is not in 2..={MAX_BINS}", self.bins));
+        }
+        if self.exact_threshold > MAX_BINS {
+            return bad("exact_threshold", format!("{} is more than {MAX_BINS}", self.exact_threshold));
+        }
+        if self.max_leaf_prims == 0 || self.max_leaf_prims > 1 << 20 {
+            return bad("max_leaf_prims", format!("{} is not in 1..=2^20", self.max_leaf_prims));
+        }
+        if let Some(d) = self.max_depth {
+            if d > crate::kdtree::MAX_DEPTH {
+                return bad("max_depth", format!("{d} is more than {}", crate::kdtree::MAX_DEPTH));
+            }
+        }
+        if !(1..=1 << 16).contains(&self.cluster_bins_per_thread) {
+            return bad("cluster_bins_per_thread", format!("{} is not in 1..=65536", self.cluster_bins_per_thread));
+        }
+        if !(1..=64).contains(&self.cluster_factor) {
+            return bad("cluster_factor", format!("{} is not in 1..=64", self.cluster_factor));
+        }
+        if !(1..=1 << 20).contains(&self.task_pool_capacity) {
+            return bad("task_pool_capacity", format!("{} is not in 1..=2^20", self.task_pool_capacity));
+        }
+        if self.spawn_depth > 16 {
+            return bad("spawn_depth", format!("{} is more than 16", self.spawn_depth));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn out_of_range_values_are_errors() {
+        assert!(BuildConfig::default().validate().is_ok());
+        assert!(BuildConfig::balanced().validate().is_ok());
+        assert!(BuildConfig::exact().validate().is_ok());
+        for c in [
+            BuildConfig::default().with_bins(0),
+            BuildConfig::default().with_bins(4097),
+            BuildConfig::default().with_threads(1025),
+            BuildConfig { cost_intersect: -1.0, ..BuildConfig::default() },
+            BuildConfig { cost_traversal: f32::NAN, ..BuildConfig::default() },
+            BuildConfig { empty_bonus: 1.0, ..BuildConfig::default() },
+            BuildConfig::default().with_task_pool_capacity(0),
+            BuildConfig { max_depth: Some(65), ..BuildConfig::default() },
+        ] {
+            let e = c.validate().unwrap_err();
+            assert!(matches!(e, Error::Config { .. }), "{e}");
+        }
+    }
+
+    #[test]
+    fn depth_cap_follows_pbrt() {
+        let c = BuildConfig::default();
+        assert_eq!(c.max_depth_for(1 << 20), 34);
+        assert_eq!(c.max_depth_for(usize::MAX), 64);
+    }
+}

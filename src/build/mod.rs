@@ -1,0 +1,122 @@
+//! Everything that makes a tree: the paper's fast parallel builder
+//! ([`Builder`]) and the exact O(N log N) SAH builder ([`build_exact`]).
+//!
+//! ```
+//! use kdray::build::{Builder, BuildConfig};
+//! use kdray::{Mesh, Vec3};
+//! let mesh = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![[0, 1, 2]]).unwrap();
+//! let builder = Builder::new(BuildConfig::default().with_threads(1));
+//! let mut tree = builder.build(&mesh).unwrap();
+//! builder.rebuild(&mesh, &mut tree).unwrap(); // reuses every buffer
+//! assert_eq!(tree.stats().prims, 1);
+//! ```
+
+pub mod binning;
+mod config;
+pub mod exact;
+pub mod prims;
+pub mod split;
+pub mod subtree;
+
+pub use config::{BuildConfig, CostModel, MAX_BINS, MAX_THREADS};
+
+use parking_lot::Mutex;
+
+use crate::geometry::{Aabb, Mesh};
+use crate::kdtree::{KdTree, NodeTree};
+use crate::Error;
+use prims::PrimBoxes;
+use split::Params;
+use subtree::{NoSpawn, Subtree, Workspace, LEFT};
+
+/// The fast builder of the paper. It keeps its working memory between
+/// builds, so [`Builder::rebuild`] of a mesh of the same size allocates
+/// nothing. It is `Sync`: one builder can be shared, builds then take turns.
+#[derive(Debug)]
+pub struct Builder {
+    config: BuildConfig,
+    state: Mutex<State>,
+}
+
+/// Memory kept from one build to the next.
+#[derive(Debug, Default)]
+struct State {
+    boxes: PrimBoxes,
+    workspace: Option<Box<Workspace>>,
+}
+
+impl Builder {
+    /// A builder with these settings (checked when a build starts).
+    pub fn new(config: BuildConfig) -> Builder {
+        Builder {
+            config,
+            state: Mutex::new(State::default()),
+        }
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &BuildConfig {
+        &self.config
+    }
+
+    /// Build a tree over the triangles of `mesh`.
+    pub fn build(&self, mesh: &Mesh) -> Result<KdTree, Error> {
+        let mut tree = KdTree::empty();
+        self.rebuild(mesh, &mut tree)?;
+        Ok(tree)
+    }
+
+    /// Build a tree over `mesh` into `tree`, reusing its buffers and the
+    /// builder's own: after the first frame of a given size this makes no
+    /// heap allocation.
+    pub fn rebuild(&self, mesh: &Mesh, tree: &mut KdTree) -> Result<(), Error> {
+        self.config.validate()?;
+        let mut state = self.state.lock();
+        let state = &mut *state;
+        let n = mesh.len();
+        // Bounds of every triangle, and of the scene.
+        let scene = state.boxes.fill(n, |i| mesh.triangle_bounds(i));
+        tree.triangles.clear();
+        tree.triangles.extend((0..n).map(|i| mesh.triangle(i)));
+        build_node_tree(&self.config, &state.boxes, scene, state.workspace.get_or_insert_with(Default::default), &mut tree.topo)
+    }
+}
+
+/// Build the node tree over `boxes` on one worker into `out`.
+fn build_node_tree(
+    config: &BuildConfig,
+    boxes: &PrimBoxes,
+    scene: Aabb,
+    ws: &mut Workspace,
+    out: &mut NodeTree,
+) -> Result<(), Error> {
+    let n = boxes.len();
+    out.nodes.clear();
+    out.prim_indices.clear();
+    out.bounds = scene;
+    out.prim_count = n;
+    if n == 0 {
+        out.nodes.push(crate::kdtree::Node::leaf(0, 0));
+        out.bounds = Aabb::EMPTY;
+        return Ok(());
+    }
+    let params = Params::new(config, n);
+    ws.reset(params.bins);
+    let root = ws.stacks[LEFT].alloc(n);
+    for (i, slot) in ws.stacks[LEFT].get_mut(root).iter_mut().enumerate() {
+        *slot = i as u32;
+    }
+    let mut sub = Subtree {
+        params: &params,
+        boxes,
+        ws,
+        spawn: NoSpawn,
+        node_base: 0,
+        prim_base: 0,
+    };
+    sub.build(scene, scene, LEFT, root, 0)?;
+    ws.stacks[LEFT].release(root);
+    out.nodes.extend(ws.nodes.iter().copied());
+    out.prim_indices.extend(ws.leaf_prims.iter().copied());
+    Ok(())
+}

@@ -1,0 +1,203 @@
+//! The split heuristic's common parts and the splitting pass (paper, 3.5).
+//!
+//! A heuristic (binned or exact) finds a [`Split`]; the recursion decides
+//! what to do with it; [`split_prims`] then writes the children's index
+//! lists in one pass, computing their tight geometry boxes on the way, and
+//! moves the plane into the empty space between them when there is some.
+//!
+//! Classification against the plane `axis = pos`, on boxes clipped to the
+//! cell: left when `lo < pos`, right when `hi > pos`, both when both hold;
+//! a box lying in the plane (`lo = hi = pos`) goes left. Every point of a
+//! primitive inside the cell therefore lies in a closed child cell that
+//! references it, which is what exact traversal needs.
+
+use super::config::BuildConfig;
+use super::prims::PrimBoxes;
+use crate::geometry::Aabb;
+
+/// A candidate plane and its SAH cost. An invalid split has infinite cost.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Split {
+    /// 0, 1 or 2.
+    pub axis: usize,
+    /// Plane position.
+    pub pos: f32,
+    /// SAH cost of splitting there.
+    pub cost: f32,
+}
+
+impl Split {
+    /// No split at all.
+    pub const INVALID: Split = Split {
+        axis: 0,
+        pos: 0.0,
+        cost: f32::INFINITY,
+    };
+
+    /// True when this is a real candidate.
+    #[inline]
+    pub fn is_valid(&self) -> bool {
+        self.cost < f32::INFINITY
+    }
+
+    /// Keep `other` when it is cheaper.
+    #[inline]
+    pub fn keep_better(&mut self, other: Split) {
+        if other.cost < self.cost {
+            *self = other;
+        }
+    }
+}
+
+/// The builder's settings in the form the hot loops read.
+#[derive(Clone, Copy, Debug)]
+pub struct Params {
+    /// Cost of a traversal step.
+    pub cost_traversal: f32,
+    /// Cost of an intersection.
+    pub cost_intersect: f32,
+    /// Multiplier of the intersection term when a side is empty.
+    pub empty_factor: f32,
+    /// Bins per axis.
+    pub bins: usize,
+    /// Adaptive skipping on.
+    pub skipping: bool,
+    /// Exact SAH at or below this many primitives.
+    pub exact_threshold: usize,
+    /// Leaf at or below this many primitives.
+    pub max_leaf_prims: usize,
+    /// Deepest leaf.
+    pub max_depth: usize,
+}
+
+impl Params {
+    /// Settings for a build of `n` primitives.
+    pub fn new(config: &BuildConfig, n: usize) -> Params {
+        Params {
+            cost_traversal: config.cost_traversal,
+            cost_intersect: config.cost_intersect,
+            empty_factor: 1.0 - config.empty_bonus,
+            bins: config.bins,
+            skipping: config.skipping,
+            exact_threshold: config.exact_threshold,
+            max_leaf_prims: config.max_leaf_prims,
+            max_depth: config.max_depth_for(n),
+        }
+    }
+
+    /// Cost of making a leaf of `n` primitives.
+    #[inline]
+    pub fn leaf_cost(&self, n: usize) -> f32 {
+        self.cost_intersect * n as f32
+    }
+
+    /// The split at `pos` on `axis` with `left` and `right` primitives, or
+    /// an invalid split when the plane is not strictly inside the cell.
+    #[inline]
+    pub fn candidate(&self, cell: &Aabb, inv_area: f32, axis: usize, pos: f32, left: f32, right: f32) -> Split {
+        if !(pos > cell.min[axis] && pos < cell.max[axis]) {
+            return Split::INVALID;
+        }
+        Split {
+            axis,
+            pos,
+            cost: sah_cost(self, cell, inv_area, axis, pos, left, right),
+        }
+    }
+}
+
+/// SAH cost of splitting `cell` at `pos` on `axis` into `left` and `right`
+/// primitives; `inv_area` is `1 / cell.surface_area()`.
+#[inline]
+pub fn sah_cost(p: &Params, cell: &Aabb, inv_area: f32, axis: usize, pos: f32, left: f32, right: f32) -> f32 {
+    let e = cell.extent();
+    let (u, v) = match axis {
+        0 => (e.y, e.z),
+        1 => (e.z, e.x),
+        _ => (e.x, e.y),
+    };
+    // Area of a child box with this axis extent: 2 (uv + (u + v) * w).
+    let face = u * v;
+    let ring = u + v;
+    let wl = pos - cell.min[axis];
+    let wr = cell.max[axis] - pos;
+    let al = 2.0 * (face + ring * wl);
+    let ar = 2.0 * (face + ring * wr);
+    let factor = if left == 0.0 || right == 0.0 { p.empty_factor } else { 1.0 };
+    p.cost_traversal + p.cost_intersect * factor * (al * left + ar * right) * inv_area
+}
+
+/// What the splitting pass found.
+#[derive(Clone, Copy, Debug)]
+pub struct Partition {
+    /// The plane, possibly moved into empty space.
+    pub pos: f32,
+    /// Primitives written left.
+    pub left: usize,
+    /// Primitives written right.
+    pub right: usize,
+    /// Tight box of the left primitives clipped to the left cell.
+    pub left_geom: Aabb,
+    /// Tight box of the right primitives clipped to the right cell.
+    pub right_geom: Aabb,
+}
+
+/// The splitting pass: classify `prims` against `split` within `cell`,
+/// writing left indices to `left_out` and right ones to `right_out` (each at
+/// least `prims.len()` long), and compute both children's geometry boxes.
+/// Then move the plane to the SAH-better end of any empty gap between them.
+pub fn split_prims(
+    params: &Params,
+    boxes: &PrimBoxes,
+    prims: &[u32],
+    cell: &Aabb,
+    split: Split,
+    left_out: &mut [u32],
+    right_out: &mut [u32],
+) -> Partition {
+    let (axis, pos) = (split.axis, split.pos);
+    let (left_cell, right_cell) = cell.split(axis, pos);
+    let (mut nl, mut nr) = (0usize, 0usize);
+    let mut left_geom = Aabb::EMPTY;
+    let mut right_geom = Aabb::EMPTY;
+    // Write both lists and grow both geometry boxes in one pass.
+    for &p in prims {
+        let b = boxes.get(p as usize).intersection(*cell);
+        let (lo, hi) = (b.min[axis], b.max[axis]);
+        let goes_left = lo < pos || (lo == pos && hi == pos);
+        let goes_right = hi > pos;
+        if goes_left {
+            left_out[nl] = p;
+            nl += 1;
+            left_geom = left_geom.union(b.intersection(left_cell));
+        }
+        if goes_right {
+            right_out[nr] = p;
+            nr += 1;
+            right_geom = right_geom.union(b.intersection(right_cell));
+        }
+    }
+    // Move the plane into the empty space between the children (any
+    // position between the left geometry's top and the right's bottom keeps
+    // both lists valid); take the end with the lower SAH.
+    let gap_lo = if nl > 0 { left_geom.max[axis] } else { cell.min[axis] };
+    let gap_hi = if nr > 0 { right_geom.min[axis] } else { cell.max[axis] };
+    let mut best_pos = pos;
+    if gap_lo < gap_hi {
+        let inv_area = 1.0 / cell.surface_area();
+        let mut best = Split::INVALID;
+        for cand in [gap_lo, gap_hi, pos] {
+            best.keep_better(params.candidate(cell, inv_area, axis, cand, nl as f32, nr as f32));
+        }
+        if best.is_valid() {
+            best_pos = best.pos;
+        }
+    }
+    Partition {
+        pos: best_pos,
+        left: nl,
+        right: nr,
+        left_geom,
+        right_geom,
+    }
+}

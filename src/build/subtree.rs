@@ -1,0 +1,213 @@
+//! The sequential left-first builder of one subtree (paper, 3.5 and 4.2).
+//!
+//! Nodes go to a grow-only chunk pool in depth-first pre-order, so a left
+//! child always follows its parent; a parent's right-child index is written
+//! once its left subtree is done. Index lists live in two LIFO chunk stacks
+//! (left lists and right lists): a node's children are allocated on top of
+//! the stacks, the left subtree is built and released, then the right one,
+//! so every release is the most recent allocation.
+
+use kdray_runtime::{ChunkPool, ChunkStack, Span};
+
+use super::binning::find_split_binned;
+use super::exact::{find_split_exact, ExactScratch};
+use super::prims::PrimBoxes;
+use super::split::{split_prims, Params, Split};
+use crate::geometry::Aabb;
+use crate::kdtree::{Node, MAX_NODE_FIELD};
+use crate::Error;
+
+/// Stack index of the left lists.
+pub const LEFT: usize = 0;
+/// Stack index of the right lists.
+pub const RIGHT: usize = 1;
+
+/// One worker's memory for subtree builds, kept from frame to frame.
+#[derive(Debug)]
+pub struct Workspace {
+    /// Left and right index-list stacks.
+    pub stacks: [ChunkStack<u32>; 2],
+    /// Finished nodes, in pre-order per subtree.
+    pub nodes: ChunkPool<Node>,
+    /// Leaf primitive references, in the order of their leaves.
+    pub leaf_prims: ChunkPool<u32>,
+    /// Bin counters.
+    pub counts: Vec<u32>,
+    /// Exact-SAH sweep scratch.
+    pub exact: ExactScratch,
+}
+
+impl Default for Workspace {
+    fn default() -> Self {
+        Workspace {
+            stacks: [ChunkStack::new(1 << 16), ChunkStack::new(1 << 16)],
+            nodes: ChunkPool::new(16),
+            leaf_prims: ChunkPool::new(16),
+            counts: Vec::new(),
+            exact: ExactScratch::default(),
+        }
+    }
+}
+
+impl Workspace {
+    /// Forget the last frame's contents, keeping every chunk.
+    pub fn reset(&mut self, bins: usize) {
+        for s in &mut self.stacks {
+            s.reset();
+        }
+        self.nodes.reset();
+        self.leaf_prims.reset();
+        if self.counts.len() < 6 * bins {
+            self.counts.resize(6 * bins, 0);
+        }
+    }
+
+    /// Heap bytes held.
+    pub fn capacity_bytes(&self) -> usize {
+        self.stacks.iter().map(|s| s.capacity_bytes()).sum::<usize>()
+            + self.nodes.capacity_bytes()
+            + self.leaf_prims.capacity_bytes()
+            + self.counts.capacity() * 4
+            + self.exact.capacity_bytes()
+    }
+}
+
+/// Where a subtree may hand its right children to other workers.
+pub trait Spawn {
+    /// Offer the right child (cell, geometry box, primitive list) of a node at
+    /// `depth` to another worker. `parent` is the parent's node index local
+    /// to this subtree; `node_at` and `prim_at` are the local positions where
+    /// the child's nodes and leaf references would have started. Returns true
+    /// when the child was taken; the subtree then leaves it out.
+    fn try_spawn(&mut self, depth: usize, cell: &Aabb, geom: &Aabb, prims: &[u32], at: LinkPoint) -> bool;
+}
+
+/// Where a spawned right child hangs in its parent subtree.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LinkPoint {
+    /// Local index of the parent node.
+    pub parent: u32,
+    /// Local node position where the child subtree belongs in pre-order.
+    pub node_at: u32,
+    /// Local leaf-reference position where its references belong.
+    pub prim_at: u32,
+}
+
+/// A subtree that never spawns.
+pub struct NoSpawn;
+
+impl Spawn for NoSpawn {
+    fn try_spawn(&mut self, _: usize, _: &Aabb, _: &Aabb, _: &[u32], _: LinkPoint) -> bool {
+        false
+    }
+}
+
+/// A subtree build in progress on one worker.
+pub struct Subtree<'a, S: Spawn> {
+    /// Build settings.
+    pub params: &'a Params,
+    /// Every primitive's box.
+    pub boxes: &'a PrimBoxes,
+    /// The worker's memory.
+    pub ws: &'a mut Workspace,
+    /// Where right children may go.
+    pub spawn: S,
+    /// First node of this subtree in `ws.nodes`.
+    pub node_base: usize,
+    /// First leaf reference of this subtree in `ws.leaf_prims`.
+    pub prim_base: usize,
+}
+
+impl<S: Spawn> Subtree<'_, S> {
+    /// Build the subtree of `cell` over the list `span` of stack `stack`;
+    /// `geom` is the tight box of the list's boxes clipped to the cell.
+    pub fn build(&mut self, cell: Aabb, geom: Aabb, stack: usize, span: Span, depth: usize) -> Result<(), Error> {
+        let n = span.len();
+        // Find the best split, or decide on a leaf.
+        let split = if n <= self.params.max_leaf_prims || depth >= self.params.max_depth {
+            Split::INVALID
+        } else {
+            let Workspace { stacks, counts, exact, .. } = &mut *self.ws;
+            let prims = stacks[stack].get(span);
+            if n <= self.params.exact_threshold {
+                find_split_exact(self.params, self.boxes, prims, &cell, exact)
+            } else {
+                find_split_binned(self.params, self.boxes, prims, &cell, &geom, counts)
+            }
+        };
+        if !split.is_valid() || split.cost >= self.params.leaf_cost(n) {
+            return self.leaf(stack, span);
+        }
+        let me = self.push_node(Node::leaf(0, 0))?;
+        // The splitting pass: children's lists on top of both stacks.
+        let mut lspan = self.ws.stacks[LEFT].alloc(n);
+        let mut rspan = self.ws.stacks[RIGHT].alloc(n);
+        let part = {
+            let [left_stack, right_stack] = &mut self.ws.stacks;
+            let (prims, left_out, right_out) = if stack == LEFT {
+                let (prims, left_out) = left_stack.read_write(span, lspan);
+                (prims, left_out, right_stack.get_mut(rspan))
+            } else {
+                let (prims, right_out) = right_stack.read_write(span, rspan);
+                (prims, left_stack.get_mut(lspan), right_out)
+            };
+            split_prims(self.params, self.boxes, prims, &cell, split, left_out, right_out)
+        };
+        self.ws.stacks[LEFT].shrink(&mut lspan, part.left);
+        self.ws.stacks[RIGHT].shrink(&mut rspan, part.right);
+        let (left_cell, right_cell) = cell.split(split.axis, part.pos);
+        // Left child first, right child after it (or on another worker).
+        self.build(left_cell, part.left_geom, LEFT, lspan, depth + 1)?;
+        self.ws.stacks[LEFT].release(lspan);
+        let right = self.local_node_count();
+        *self.ws.nodes.get_mut(self.node_base + me) = Node::inner(split.axis, part.pos, right as u32);
+        let at = LinkPoint {
+            parent: me as u32,
+            node_at: right as u32,
+            prim_at: (self.ws.leaf_prims.len() - self.prim_base) as u32,
+        };
+        let taken = {
+            let prims = self.ws.stacks[RIGHT].get(rspan);
+            self.spawn.try_spawn(depth + 1, &right_cell, &part.right_geom, prims, at)
+        };
+        if !taken {
+            self.build(right_cell, part.right_geom, RIGHT, rspan, depth + 1)?;
+        }
+        self.ws.stacks[RIGHT].release(rspan);
+        Ok(())
+    }
+
+    fn local_node_count(&self) -> usize {
+        self.ws.nodes.len() - self.node_base
+    }
+
+    fn push_node(&mut self, node: Node) -> Result<usize, Error> {
+        let local = self.local_node_count();
+        if local >= MAX_NODE_FIELD as usize {
+            return Err(Error::ResourceLimit {
+                what: "tree nodes",
+                limit: MAX_NODE_FIELD as u64,
+                requested: local as u64 + 1,
+            });
+        }
+        self.ws.nodes.push(node);
+        Ok(local)
+    }
+
+    fn leaf(&mut self, stack: usize, span: Span) -> Result<(), Error> {
+        let offset = self.ws.leaf_prims.len() - self.prim_base;
+        let Workspace { stacks, leaf_prims, .. } = &mut *self.ws;
+        for &p in stacks[stack].get(span) {
+            leaf_prims.push(p);
+        }
+        if offset + span.len() > u32::MAX as usize || span.len() > MAX_NODE_FIELD as usize {
+            return Err(Error::ResourceLimit {
+                what: "primitive references",
+                limit: u32::MAX as u64,
+                requested: (offset + span.len()) as u64,
+            });
+        }
+        self.push_node(Node::leaf(offset as u32, span.len() as u32))?;
+        Ok(())
+    }
+}

@@ -1,0 +1,12 @@
+//! Value types shared by every part of kdray: boxes, rays, meshes and the
+//! watertight ray-triangle test.
+
+mod aabb;
+mod mesh;
+mod ray;
+mod triangle;
+
+pub use aabb::Aabb;
+pub use mesh::Mesh;
+pub use ray::{Hit, Ray};
+pub use triangle::{intersect_triangle, RayShear, TriangleHit};

@@ -1,0 +1,197 @@
+//! Single-ray traversal: front-to-back closest hit and early-exit any hit.
+//!
+//! Robustness (see the design's "known kd-tree failure modes"):
+//! - the ray's parametric interval in each cell is widened by a tolerance
+//!   `tol`, a small fraction of the ray's extent through the scene box, so a
+//!   float rounding in a plane crossing never drops the cell that holds the
+//!   nearest hit;
+//! - a ray whose direction component on the split axis is 0 or -0 visits
+//!   only the side of its origin, and both sides when the origin lies on the
+//!   plane (no `0 * inf = NaN` interval is ever used);
+//! - a leaf's candidates are tested over the whole ray interval and the
+//!   nearest is kept with ties broken by the smaller primitive index, and a
+//!   postponed subtree is skipped only when its interval starts beyond the
+//!   best hit; so the answer is the one a brute-force loop gives;
+//! - NaN or infinite rays miss at once.
+
+use glam::Vec3;
+
+use super::node::Node;
+use super::NodeTree;
+use crate::geometry::{Hit, Ray};
+
+/// The deepest tree that traversal supports (the fixed stack size).
+pub const MAX_DEPTH: usize = 64;
+
+/// Relative widening of plane crossings (see the module docs).
+const TOL_REL: f32 = 1e-5;
+
+#[derive(Clone, Copy, Default)]
+struct Entry {
+    node: u32,
+    t0: f32,
+    t1: f32,
+}
+
+/// A ray prepared for traversal: inverse direction, the root interval and
+/// the crossing tolerance.
+struct Prepared {
+    origin: Vec3,
+    dir: Vec3,
+    inv: Vec3,
+    t0: f32,
+    t1: f32,
+    tol: f32,
+}
+
+impl NodeTree {
+    fn prepare(&self, ray: &Ray) -> Option<Prepared> {
+        if self.prim_count == 0 || !ray.is_traceable() {
+            return None;
+        }
+        let inv = ray.dir.recip();
+        let (t0, t1) = self.bounds.ray_interval(ray.origin, inv)?;
+        let tol = TOL_REL * t0.abs().max(t1.abs());
+        let (t0, t1) = ((t0 - tol).max(ray.t_min), (t1 + tol).min(ray.t_max));
+        if !(t0 <= t1) {
+            return None;
+        }
+        Some(Prepared {
+            origin: ray.origin,
+            dir: ray.dir,
+            inv,
+            t0,
+            t1,
+            tol,
+        })
+    }
+
+    /// Closest hit of `ray`, with `test(prim)` intersecting one primitive
+    /// over the ray's own interval. The hit kept is the nearest, ties going to
+    /// the smaller primitive index.
+    #[inline]
+    pub fn intersect_with<F>(&self, ray: &Ray, mut test: F) -> Option<Hit>
+    where
+        F: FnMut(u32) -> Option<Hit>,
+    {
+        let p = self.prepare(ray)?;
+        let mut best: Option<Hit> = None;
+        let mut best_t = f32::INFINITY;
+        let mut stack = [Entry::default(); MAX_DEPTH + 1];
+        let mut sp = 0usize;
+        let (mut node, mut t0, mut t1) = (0u32, p.t0, p.t1);
+        loop {
+            if t0 <= best_t {
+                let n = self.nodes[node as usize];
+                if n.is_leaf() {
+                    for &prim in self.leaf_prims(&n) {
+                        if let Some(h) = test(prim) {
+                            if best.is_none_or(|b| h.is_before(&b)) {
+                                best_t = h.t;
+                                best = Some(h);
+                            }
+                        }
+                    }
+                } else {
+                    let step = p.step(node, &n, t0, t1);
+                    if let Some(far) = step.far {
+                        stack[sp] = far;
+                        sp += 1;
+                    }
+                    (node, t0, t1) = (step.near.node, step.near.t0, step.near.t1);
+                    continue;
+                }
+            }
+            if sp == 0 {
+                return best;
+            }
+            sp -= 1;
+            Entry { node, t0, t1 } = stack[sp];
+        }
+    }
+
+    /// True when `test(prim)` holds for some primitive in a cell the ray
+    /// passes through: any-hit traversal that stops at the first hit.
+    #[inline]
+    pub fn occluded_with<F>(&self, ray: &Ray, mut test: F) -> bool
+    where
+        F: FnMut(u32) -> bool,
+    {
+        let Some(p) = self.prepare(ray) else {
+            return false;
+        };
+        let mut stack = [Entry::default(); MAX_DEPTH + 1];
+        let mut sp = 0usize;
+        let (mut node, mut t0, mut t1) = (0u32, p.t0, p.t1);
+        loop {
+            let n = self.nodes[node as usize];
+            if n.is_leaf() {
+                if self.leaf_prims(&n).iter().any(|&prim| test(prim)) {
+                    return true;
+                }
+            } else {
+                let step = p.step(node, &n, t0, t1);
+                if let Some(far) = step.far {
+                    stack[sp] = far;
+                    sp += 1;
+                }
+                (node, t0, t1) = (step.near.node, step.near.t0, step.near.t1);
+                continue;
+            }
+            if sp == 0 {
+                return false;
+            }
+            sp -= 1;
+            Entry { node, t0, t1 } = stack[sp];
+        }
+    }
+}
+
+/// Where to go from an inner node: the child to enter now and the one to
+/// postpone, if any.
+struct Step {
+    near: Entry,
+    far: Option<Entry>,
+}
+
+impl Prepared {
+    #[inline(always)]
+    fn step(&self, index: u32, n: &Node, t0: f32, t1: f32) -> Step {
+        let axis = n.axis();
+        let split = n.split_pos();
+        let (left, right) = (index + 1, n.right_child());
+        let (o, d) = (self.origin[axis], self.dir[axis]);
+        let whole = |node| Entry { node, t0, t1 };
+        if d == 0.0 {
+            // Parallel to the plane: the origin's side, or both when on it.
+            return if o < split {
+                Step { near: whole(left), far: None }
+            } else if o > split {
+                Step { near: whole(right), far: None }
+            } else {
+                Step { near: whole(left), far: Some(whole(right)) }
+            };
+        }
+        // The line crosses the plane at tp: before it on the near side.
+        let tp = (split - o) * self.inv[axis];
+        let (near, far) = if d > 0.0 { (left, right) } else { (right, left) };
+        let visit_near = t0 <= tp + self.tol;
+        let visit_far = tp - self.tol <= t1;
+        match (visit_near, visit_far) {
+            (true, true) => Step {
+                near: Entry { node: near, t0, t1: t1.min(tp + self.tol) },
+                far: Some(Entry { node: far, t0: t0.max(tp - self.tol), t1 }),
+            },
+            (true, false) => Step {
+                near: Entry { node: near, t0, t1: t1.min(tp + self.tol) },
+                far: None,
+            },
+            (false, true) => Step {
+                near: Entry { node: far, t0: t0.max(tp - self.tol), t1 },
+                far: None,
+            },
+            // Only reachable through NaN: visit both, whole interval.
+            (false, false) => Step { near: whole(near), far: Some(whole(far)) },
+        }
+    }
+}

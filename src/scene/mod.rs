@@ -1,0 +1,3 @@
+//! Scenes: OBJ loading.
+
+pub mod obj;

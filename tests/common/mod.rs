@@ -1,0 +1,69 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use kdray::kdtree::BruteForce;
+use kdray::render::Camera;
+use kdray::runtime::WorkerPool;
+use kdray::{Hit, KdTree, Mesh, Ray};
+use parking_lot::Mutex;
+
+/// The shared test meshes, relative to the package root.
+pub const SHARED_MESHES: &[&str] = &[
+    "stanford-bunny.obj",
+    "spot/spot.obj",
+    "teapot.obj",
+    "suzanne.obj",
+    "cow.obj",
+    "fandisk.obj",
+    "cheburashka.obj",
+    "alligator.obj",
+];
+
+pub fn shared_path(name: &str) -> String {
+    format!("../shared/data/{name}")
+}
+
+pub fn load_shared(name: &str) -> Mesh {
+    kdray::scene::obj::load_mesh(shared_path(name)).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// The standard view's primary rays at `size` x `size`.
+pub fn standard_rays(mesh: &Mesh, size: u32) -> Vec<Ray> {
+    Camera::standard_view(mesh.bounds(), size, size).rays().collect()
+}
+
+/// Exact agreement: same triangle, same bits of `t`.
+pub fn same_hit(a: Option<Hit>, b: Option<Hit>) -> bool {
+    match (a, b) {
+        (None, None) => true,
+        (Some(a), Some(b)) => a.prim == b.prim && a.t.to_bits() == b.t.to_bits(),
+        _ => false,
+    }
+}
+
+/// Check `tree` against the brute-force loop on every ray (closest hit and
+/// any hit); panics with the first disagreement and the count.
+pub fn assert_matches_brute_force(what: &str, mesh: &Mesh, tree: &KdTree, rays: &[Ray]) {
+    let reference = BruteForce::new(mesh);
+    let pool = WorkerPool::new(0).unwrap();
+    let bad = AtomicUsize::new(0);
+    let first = Mutex::new(None::<String>);
+    pool.for_each_slice(rays.len(), |_, range| {
+        for ray in &rays[range] {
+            let want = reference.intersect(ray);
+            let got = tree.intersect(ray);
+            let occ_want = want.is_some();
+            let occ_got = tree.occluded(ray);
+            if !same_hit(want, got) || occ_want != occ_got {
+                bad.fetch_add(1, Ordering::Relaxed);
+                first.lock().get_or_insert_with(|| {
+                    format!("ray {ray:?}: brute force {want:?} (occluded {occ_want}), tree {got:?} (occluded {occ_got})")
+                });
+            }
+        }
+    });
+    let bad = bad.into_inner();
+    assert_eq!(bad, 0, "{what}: {bad} of {} rays disagree; first: {}", rays.len(), first.into_inner().unwrap_or_default());
+}

@@ -1,0 +1,80 @@
+//! The fast builder on one worker: validator and brute-force equality on the
+//! shared meshes and on generated hostile scenes.
+
+mod common;
+
+use common::*;
+use kdray::build::{BuildConfig, Builder};
+use kdray::generate;
+use kdray::{Mesh, Ray, Vec3};
+
+fn serial() -> Builder {
+    Builder::new(BuildConfig::default().with_threads(1))
+}
+
+fn check(what: &str, mesh: &Mesh, rays: &[Ray]) {
+    let tree = serial().build(mesh).unwrap();
+    tree.validate(mesh).unwrap_or_else(|e| panic!("{what}: {e}"));
+    assert_matches_brute_force(what, mesh, &tree, rays);
+}
+
+#[test]
+fn shared_meshes_match_brute_force() {
+    for name in SHARED_MESHES {
+        let mesh = load_shared(name);
+        let mut rays = standard_rays(&mesh, 256);
+        rays.extend(generate::rays_at(mesh.bounds(), 10_000, 7));
+        check(name, &mesh, &rays);
+    }
+}
+
+#[test]
+fn generated_scenes_match_brute_force() {
+    let scenes: Vec<(&str, Mesh)> = vec![
+        ("soup", generate::random_soup(3000, 1)),
+        ("icosphere", generate::icosphere(4)),
+        ("axis grid", generate::axis_grid(8)),
+        ("coincident", generate::coincident(1000)),
+        ("zero area", generate::zero_area_mix(2000, 2)),
+        ("needles", generate::needles(1000, 3)),
+        ("planar", generate::planar_soup(2000, 4)),
+        ("cube", generate::cube()),
+    ];
+    for (what, mesh) in &scenes {
+        let mut rays = generate::rays_at(mesh.bounds(), 5000, 11);
+        rays.extend(standard_rays(mesh, 64));
+        check(what, mesh, &rays);
+    }
+}
+
+#[test]
+fn closed_sphere_is_watertight_through_vertices_and_edges() {
+    let mesh = generate::icosphere(3);
+    let tree = serial().build(&mesh).unwrap();
+    let mut targets: Vec<Vec3> = mesh.positions().to_vec();
+    for t in mesh.triangles() {
+        for k in 0..3 {
+            let (a, b) = (mesh.positions()[t[k] as usize], mesh.positions()[t[(k + 1) % 3] as usize]);
+            targets.push((a + b) * 0.5);
+        }
+    }
+    // From outside, within about 30 degrees of the outward normal, so the ray
+    // crosses the surface at the target instead of grazing a convex vertex.
+    let mut rng = generate::Rng::new(5);
+    for p in targets {
+        let normal = p.normalize();
+        let origin = p + (normal + rng.direction() * 0.5).normalize() * rng.range(0.5, 5.0);
+        let ray = Ray::new(origin, p - origin);
+        assert!(tree.intersect(&ray).is_some(), "ray through {p} slipped through");
+    }
+}
+
+#[test]
+fn bad_input_is_an_error() {
+    assert!(Mesh::new(vec![Vec3::new(f32::NAN, 0.0, 0.0); 3], vec![[0, 1, 2]]).is_err());
+    assert!(Mesh::new(vec![Vec3::ZERO; 3], vec![[0, 1, 3]]).is_err());
+    let empty = Mesh::new(vec![], vec![]).unwrap();
+    let tree = serial().build(&empty).unwrap();
+    tree.validate(&empty).unwrap();
+    assert!(tree.intersect(&Ray::new(Vec3::ZERO, Vec3::X)).is_none());
+}
