@@ -69,7 +69,9 @@ impl Rng {
 
 fn soup(tris: Vec<[Vec3; 3]>) -> Mesh {
     let positions: Vec<Vec3> = tris.iter().flatten().copied().collect();
-    let triangles = (0..tris.len() as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+    let triangles = (0..tris.len() as u32)
+        .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
+        .collect();
     Mesh::new(positions, triangles).expect("generated geometry is finite")
 }
 
@@ -92,18 +94,43 @@ pub fn random_soup(n: usize, seed: u64) -> Mesh {
 pub fn icosphere(subdivisions: u32) -> Mesh {
     let t = (1.0 + 5f32.sqrt()) / 2.0;
     let mut positions: Vec<Vec3> = [
-        (-1.0, t, 0.0), (1.0, t, 0.0), (-1.0, -t, 0.0), (1.0, -t, 0.0),
-        (0.0, -1.0, t), (0.0, 1.0, t), (0.0, -1.0, -t), (0.0, 1.0, -t),
-        (t, 0.0, -1.0), (t, 0.0, 1.0), (-t, 0.0, -1.0), (-t, 0.0, 1.0),
+        (-1.0, t, 0.0),
+        (1.0, t, 0.0),
+        (-1.0, -t, 0.0),
+        (1.0, -t, 0.0),
+        (0.0, -1.0, t),
+        (0.0, 1.0, t),
+        (0.0, -1.0, -t),
+        (0.0, 1.0, -t),
+        (t, 0.0, -1.0),
+        (t, 0.0, 1.0),
+        (-t, 0.0, -1.0),
+        (-t, 0.0, 1.0),
     ]
     .iter()
     .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
     .collect();
     let mut triangles: Vec<[u32; 3]> = vec![
-        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11],
-        [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
-        [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9],
-        [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
     ];
     for _ in 0..subdivisions {
         let (p, t) = subdivide_once(&positions, &triangles);
@@ -174,7 +201,11 @@ pub fn axis_grid(cells: usize) -> Mesh {
 
 /// The same triangle `n` times.
 pub fn coincident(n: usize) -> Mesh {
-    let t = [Vec3::new(0.1, 0.2, 0.3), Vec3::new(0.9, 0.3, 0.4), Vec3::new(0.4, 0.8, 0.6)];
+    let t = [
+        Vec3::new(0.1, 0.2, 0.3),
+        Vec3::new(0.9, 0.3, 0.4),
+        Vec3::new(0.4, 0.8, 0.6),
+    ];
     soup(vec![t; n])
 }
 
@@ -231,8 +262,18 @@ pub fn cube() -> Mesh {
         .map(|i| Vec3::new((i & 1) as f32, ((i >> 1) & 1) as f32, ((i >> 2) & 1) as f32))
         .collect();
     let t = vec![
-        [0, 2, 3], [0, 3, 1], [4, 5, 7], [4, 7, 6], [0, 1, 5], [0, 5, 4],
-        [2, 6, 7], [2, 7, 3], [0, 4, 6], [0, 6, 2], [1, 3, 7], [1, 7, 5],
+        [0, 2, 3],
+        [0, 3, 1],
+        [4, 5, 7],
+        [4, 7, 6],
+        [0, 1, 5],
+        [0, 5, 4],
+        [2, 6, 7],
+        [2, 7, 3],
+        [0, 4, 6],
+        [0, 6, 2],
+        [1, 3, 7],
+        [1, 7, 5],
     ];
     Mesh::new(p, t).expect("finite")
 }
@@ -240,7 +281,11 @@ pub fn cube() -> Mesh {
 /// The mesh scaled by `scale` about the origin, then moved by `offset`.
 /// Fails if that makes a coordinate infinite.
 pub fn transformed(mesh: &Mesh, scale: f32, offset: Vec3) -> Result<Mesh, crate::Error> {
-    let positions = mesh.positions().iter().map(|&p| p * scale + offset).collect();
+    let positions = mesh
+        .positions()
+        .iter()
+        .map(|&p| p * scale + offset)
+        .collect();
     Mesh::new(positions, mesh.triangles().to_vec())
 }
 

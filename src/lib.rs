@@ -20,9 +20,9 @@
 
 pub mod build;
 mod error;
+pub mod generate;
 pub mod geometry;
 pub mod kdtree;
-pub mod generate;
 pub mod render;
 #[cfg(feature = "obj")]
 pub mod scene;

@@ -14,7 +14,8 @@ fn serial() -> Builder {
 
 fn check(what: &str, mesh: &Mesh, rays: &[Ray]) {
     let tree = serial().build(mesh).unwrap();
-    tree.validate(mesh).unwrap_or_else(|e| panic!("{what}: {e}"));
+    tree.validate(mesh)
+        .unwrap_or_else(|e| panic!("{what}: {e}"));
     assert_matches_brute_force(what, mesh, &tree, rays);
 }
 
@@ -54,7 +55,10 @@ fn closed_sphere_is_watertight_through_vertices_and_edges() {
     let mut targets: Vec<Vec3> = mesh.positions().to_vec();
     for t in mesh.triangles() {
         for k in 0..3 {
-            let (a, b) = (mesh.positions()[t[k] as usize], mesh.positions()[t[(k + 1) % 3] as usize]);
+            let (a, b) = (
+                mesh.positions()[t[k] as usize],
+                mesh.positions()[t[(k + 1) % 3] as usize],
+            );
             targets.push((a + b) * 0.5);
         }
     }
@@ -65,7 +69,10 @@ fn closed_sphere_is_watertight_through_vertices_and_edges() {
         let normal = p.normalize();
         let origin = p + (normal + rng.direction() * 0.5).normalize() * rng.range(0.5, 5.0);
         let ray = Ray::new(origin, p - origin);
-        assert!(tree.intersect(&ray).is_some(), "ray through {p} slipped through");
+        assert!(
+            tree.intersect(&ray).is_some(),
+            "ray through {p} slipped through"
+        );
     }
 }
 

@@ -170,9 +170,9 @@ impl BuildConfig {
 
     /// The depth cap for a mesh of `n` primitives.
     pub fn max_depth_for(&self, n: usize) -> usize {
-        let d = self.max_depth.unwrap_or_else(|| {
-            (8.0 + 1.3 * (n.max(1) as f64).log2()).round() as usize
-        });
+        let d = self
+            .max_depth
+            .unwrap_or_else(|| (8.0 + 1.3 * (n.max(1) as f64).log2()).round() as usize);
         d.min(crate::kdtree::MAX_DEPTH)
     }
 
@@ -180,42 +180,75 @@ impl BuildConfig {
     pub fn validate(&self) -> Result<(), Error> {
         let bad = |field, message: String| Err(Error::Config { field, message });
         if self.threads > MAX_THREADS {
-            return bad("threads", format!("{} is more than {MAX_THREADS}", self.threads));
+            return bad(
+                "threads",
+                format!("{} is more than {MAX_THREADS}", self.threads),
+            );
         }
         if !(self.cost_traversal.is_finite() && self.cost_traversal >= 0.0) {
-            return bad("cost_traversal", format!("{} is not a finite cost >= 0", self.cost_traversal));
+            return bad(
+                "cost_traversal",
+                format!("{} is not a finite cost >= 0", self.cost_traversal),
+            );
         }
         if !(self.cost_intersect.is_finite() && self.cost_intersect > 0.0) {
-            return bad("cost_intersect", format!("{} is not a finite cost > 0", self.cost_intersect));
+            return bad(
+                "cost_intersect",
+                format!("{} is not a finite cost > 0", self.cost_intersect),
+            );
         }
         if !(self.empty_bonus >= 0.0 && self.empty_bonus < 1.0) {
-            return bad("empty_bonus", format!("{} is not in [0, 1)", self.empty_bonus));
+            return bad(
+                "empty_bonus",
+                format!("{} is not in [0, 1)", self.empty_bonus),
+            );
         }
         if !(2..=MAX_BINS).contains(&self.bins) {
             return bad("bins", format!("{} is not in 2..={MAX_BINS}", self.bins));
         }
         if self.exact_threshold > MAX_BINS {
-            return bad("exact_threshold", format!("{} is more than {MAX_BINS}", self.exact_threshold));
+            return bad(
+                "exact_threshold",
+                format!("{} is more than {MAX_BINS}", self.exact_threshold),
+            );
         }
         if self.max_leaf_prims == 0 || self.max_leaf_prims > 1 << 20 {
-            return bad("max_leaf_prims", format!("{} is not in 1..=2^20", self.max_leaf_prims));
+            return bad(
+                "max_leaf_prims",
+                format!("{} is not in 1..=2^20", self.max_leaf_prims),
+            );
         }
         if let Some(d) = self.max_depth {
             if d > crate::kdtree::MAX_DEPTH {
-                return bad("max_depth", format!("{d} is more than {}", crate::kdtree::MAX_DEPTH));
+                return bad(
+                    "max_depth",
+                    format!("{d} is more than {}", crate::kdtree::MAX_DEPTH),
+                );
             }
         }
         if !(1..=1 << 16).contains(&self.cluster_bins_per_thread) {
-            return bad("cluster_bins_per_thread", format!("{} is not in 1..=65536", self.cluster_bins_per_thread));
+            return bad(
+                "cluster_bins_per_thread",
+                format!("{} is not in 1..=65536", self.cluster_bins_per_thread),
+            );
         }
         if !(1..=64).contains(&self.cluster_factor) {
-            return bad("cluster_factor", format!("{} is not in 1..=64", self.cluster_factor));
+            return bad(
+                "cluster_factor",
+                format!("{} is not in 1..=64", self.cluster_factor),
+            );
         }
         if !(1..=1 << 20).contains(&self.task_pool_capacity) {
-            return bad("task_pool_capacity", format!("{} is not in 1..=2^20", self.task_pool_capacity));
+            return bad(
+                "task_pool_capacity",
+                format!("{} is not in 1..=2^20", self.task_pool_capacity),
+            );
         }
         if self.spawn_depth > 16 {
-            return bad("spawn_depth", format!("{} is more than 16", self.spawn_depth));
+            return bad(
+                "spawn_depth",
+                format!("{} is more than 16", self.spawn_depth),
+            );
         }
         Ok(())
     }
@@ -234,11 +267,23 @@ mod tests {
             BuildConfig::default().with_bins(0),
             BuildConfig::default().with_bins(4097),
             BuildConfig::default().with_threads(1025),
-            BuildConfig { cost_intersect: -1.0, ..BuildConfig::default() },
-            BuildConfig { cost_traversal: f32::NAN, ..BuildConfig::default() },
-            BuildConfig { empty_bonus: 1.0, ..BuildConfig::default() },
+            BuildConfig {
+                cost_intersect: -1.0,
+                ..BuildConfig::default()
+            },
+            BuildConfig {
+                cost_traversal: f32::NAN,
+                ..BuildConfig::default()
+            },
+            BuildConfig {
+                empty_bonus: 1.0,
+                ..BuildConfig::default()
+            },
             BuildConfig::default().with_task_pool_capacity(0),
-            BuildConfig { max_depth: Some(65), ..BuildConfig::default() },
+            BuildConfig {
+                max_depth: Some(65),
+                ..BuildConfig::default()
+            },
         ] {
             let e = c.validate().unwrap_err();
             assert!(matches!(e, Error::Config { .. }), "{e}");

@@ -92,13 +92,21 @@ pub fn find_split_exact(
 /// The exact best split by brute force, `O(n^2)` per axis: the reference
 /// the sweep is tested against.
 #[cfg(test)]
-pub fn find_split_exact_brute(params: &Params, boxes: &PrimBoxes, prims: &[u32], cell: &Aabb) -> Split {
+pub fn find_split_exact_brute(
+    params: &Params,
+    boxes: &PrimBoxes,
+    prims: &[u32],
+    cell: &Aabb,
+) -> Split {
     let inv_area = 1.0 / cell.surface_area();
     let mut best = Split::INVALID;
     for a in 0..3 {
         let clip = |p: u32| {
             let p = p as usize;
-            (boxes.min[a][p].max(cell.min[a]), boxes.max[a][p].min(cell.max[a]))
+            (
+                boxes.min[a][p].max(cell.min[a]),
+                boxes.max[a][p].min(cell.max[a]),
+            )
         };
         for &q in prims {
             let (qlo, qhi) = clip(q);
@@ -111,7 +119,14 @@ pub fn find_split_exact_brute(params: &Params, boxes: &PrimBoxes, prims: &[u32],
                     })
                     .count();
                 let right = prims.iter().filter(|&&p| clip(p).1 > pos).count();
-                best.keep_better(params.candidate(cell, inv_area, a, pos, left as f32, right as f32));
+                best.keep_better(params.candidate(
+                    cell,
+                    inv_area,
+                    a,
+                    pos,
+                    left as f32,
+                    right as f32,
+                ));
             }
         }
     }
@@ -141,7 +156,11 @@ mod tests {
             let cell = Aabb::new(Vec3::splat(0.5), Vec3::splat(3.5));
             boxes.fill(n, |_| {
                 let a = Vec3::new(rnd(), rnd(), rnd());
-                let b = if trial % 3 == 0 { a } else { Vec3::new(rnd(), rnd(), rnd()) };
+                let b = if trial % 3 == 0 {
+                    a
+                } else {
+                    Vec3::new(rnd(), rnd(), rnd())
+                };
                 Aabb::new(a.min(b), a.max(b))
             });
             let prims: Vec<u32> = (0..n as u32).collect();

@@ -12,14 +12,21 @@
 //! ```
 
 pub mod binning;
+mod cluster;
 mod config;
 pub mod exact;
+pub mod exact_builder;
+mod parallel;
+pub use exact_builder::build_exact;
 pub mod prims;
 pub mod split;
 pub mod subtree;
 
 pub use config::{BuildConfig, CostModel, MAX_BINS, MAX_THREADS};
 
+use std::sync::Arc;
+
+use kdray_runtime::WorkerPool;
 use parking_lot::Mutex;
 
 use crate::geometry::{Aabb, Mesh};
@@ -32,6 +39,10 @@ use subtree::{NoSpawn, Subtree, Workspace, LEFT};
 /// The fast builder of the paper. It keeps its working memory between
 /// builds, so [`Builder::rebuild`] of a mesh of the same size allocates
 /// nothing. It is `Sync`: one builder can be shared, builds then take turns.
+///
+/// With more than one thread it runs every stage on a [`WorkerPool`]: its
+/// own, made at the first build that needs it, or one shared with a renderer
+/// through [`Builder::with_pool`].
 #[derive(Debug)]
 pub struct Builder {
     config: BuildConfig,
@@ -43,6 +54,8 @@ pub struct Builder {
 struct State {
     boxes: PrimBoxes,
     workspace: Option<Box<Workspace>>,
+    pool: Option<Arc<WorkerPool>>,
+    parallel: parallel::ParallelState,
 }
 
 impl Builder {
@@ -54,9 +67,29 @@ impl Builder {
         }
     }
 
+    /// A builder that runs on `pool` (its thread count wins over
+    /// `config.threads`), for sharing one set of workers with a renderer.
+    pub fn with_pool(config: BuildConfig, pool: Arc<WorkerPool>) -> Builder {
+        Builder {
+            config,
+            state: Mutex::new(State {
+                pool: Some(pool),
+                ..State::default()
+            }),
+        }
+    }
+
     /// The settings.
     pub fn config(&self) -> &BuildConfig {
         &self.config
+    }
+
+    /// The worker pool the builder runs on (made now if it has none yet and
+    /// more than one thread is asked for).
+    pub fn pool(&self) -> Result<Option<Arc<WorkerPool>>, Error> {
+        self.config.validate()?;
+        let mut state = self.state.lock();
+        Ok(state.pool(&self.config)?.cloned())
     }
 
     /// Build a tree over the triangles of `mesh`.
@@ -74,11 +107,48 @@ impl Builder {
         let mut state = self.state.lock();
         let state = &mut *state;
         let n = mesh.len();
-        // Bounds of every triangle, and of the scene.
-        let scene = state.boxes.fill(n, |i| mesh.triangle_bounds(i));
-        tree.triangles.clear();
-        tree.triangles.extend((0..n).map(|i| mesh.triangle(i)));
-        build_node_tree(&self.config, &state.boxes, scene, state.workspace.get_or_insert_with(Default::default), &mut tree.topo)
+        let pool = state.pool(&self.config)?.cloned();
+        match pool {
+            // Every stage on the workers: bounds, clustering, subtrees, merge.
+            Some(pool) if n >= self.config.serial_threshold.max(1) && pool.threads() > 1 => {
+                let scene =
+                    parallel::parallel_bounds(&pool, mesh, &mut state.boxes, &mut tree.triangles);
+                parallel::build_parallel(
+                    &pool,
+                    &self.config,
+                    &state.boxes,
+                    scene,
+                    &mut state.parallel,
+                    &mut tree.topo,
+                )
+            }
+            // Small or single-threaded: one worker, no hand-off.
+            _ => {
+                let scene = state.boxes.fill(n, |i| mesh.triangle_bounds(i));
+                tree.triangles.clear();
+                tree.triangles.extend((0..n).map(|i| mesh.triangle(i)));
+                let ws = state.workspace.get_or_insert_with(Default::default);
+                build_node_tree(&self.config, &state.boxes, scene, ws, &mut tree.topo)
+            }
+        }
+    }
+}
+
+impl State {
+    /// The pool to build on: the shared one, or a new one when the config
+    /// asks for more than one thread; `None` for one thread.
+    fn pool(&mut self, config: &BuildConfig) -> Result<Option<&Arc<WorkerPool>>, Error> {
+        if self.pool.is_none() {
+            let threads = if config.threads == 0 {
+                std::thread::available_parallelism().map_or(1, |n| n.get())
+            } else {
+                config.threads
+            };
+            if threads > 1 {
+                self.pool = Some(Arc::new(WorkerPool::new(threads)?));
+            }
+        }
+        Ok(self.pool.as_ref())
     }
 }
 
@@ -114,7 +184,7 @@ fn build_node_tree(
         node_base: 0,
         prim_base: 0,
     };
-    sub.build(scene, scene, LEFT, root, 0)?;
+    sub.build(scene, scene, LEFT, root, 0, 1)?;
     ws.stacks[LEFT].release(root);
     out.nodes.extend(ws.nodes.iter().copied());
     out.prim_indices.extend(ws.leaf_prims.iter().copied());

@@ -65,6 +65,10 @@ impl PrimBoxes {
 
     /// Heap bytes held.
     pub fn capacity_bytes(&self) -> usize {
-        self.min.iter().chain(self.max.iter()).map(|a| a.capacity() * 4).sum()
+        self.min
+            .iter()
+            .chain(self.max.iter())
+            .map(|a| a.capacity() * 4)
+            .sum()
     }
 }

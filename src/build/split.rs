@@ -94,7 +94,15 @@ impl Params {
     /// The split at `pos` on `axis` with `left` and `right` primitives, or
     /// an invalid split when the plane is not strictly inside the cell.
     #[inline]
-    pub fn candidate(&self, cell: &Aabb, inv_area: f32, axis: usize, pos: f32, left: f32, right: f32) -> Split {
+    pub fn candidate(
+        &self,
+        cell: &Aabb,
+        inv_area: f32,
+        axis: usize,
+        pos: f32,
+        left: f32,
+        right: f32,
+    ) -> Split {
         if !(pos > cell.min[axis] && pos < cell.max[axis]) {
             return Split::INVALID;
         }
@@ -109,7 +117,15 @@ impl Params {
 /// SAH cost of splitting `cell` at `pos` on `axis` into `left` and `right`
 /// primitives; `inv_area` is `1 / cell.surface_area()`.
 #[inline]
-pub fn sah_cost(p: &Params, cell: &Aabb, inv_area: f32, axis: usize, pos: f32, left: f32, right: f32) -> f32 {
+pub fn sah_cost(
+    p: &Params,
+    cell: &Aabb,
+    inv_area: f32,
+    axis: usize,
+    pos: f32,
+    left: f32,
+    right: f32,
+) -> f32 {
     let e = cell.extent();
     let (u, v) = match axis {
         0 => (e.y, e.z),
@@ -123,7 +139,11 @@ pub fn sah_cost(p: &Params, cell: &Aabb, inv_area: f32, axis: usize, pos: f32, l
     let wr = cell.max[axis] - pos;
     let al = 2.0 * (face + ring * wl);
     let ar = 2.0 * (face + ring * wr);
-    let factor = if left == 0.0 || right == 0.0 { p.empty_factor } else { 1.0 };
+    let factor = if left == 0.0 || right == 0.0 {
+        p.empty_factor
+    } else {
+        1.0
+    };
     p.cost_traversal + p.cost_intersect * factor * (al * left + ar * right) * inv_area
 }
 
@@ -180,8 +200,16 @@ pub fn split_prims(
     // Move the plane into the empty space between the children (any
     // position between the left geometry's top and the right's bottom keeps
     // both lists valid); take the end with the lower SAH.
-    let gap_lo = if nl > 0 { left_geom.max[axis] } else { cell.min[axis] };
-    let gap_hi = if nr > 0 { right_geom.min[axis] } else { cell.max[axis] };
+    let gap_lo = if nl > 0 {
+        left_geom.max[axis]
+    } else {
+        cell.min[axis]
+    };
+    let gap_hi = if nr > 0 {
+        right_geom.min[axis]
+    } else {
+        cell.max[axis]
+    };
     let mut best_pos = pos;
     if gap_lo < gap_hi {
         let inv_area = 1.0 / cell.surface_area();

@@ -64,7 +64,10 @@ impl Workspace {
 
     /// Heap bytes held.
     pub fn capacity_bytes(&self) -> usize {
-        self.stacks.iter().map(|s| s.capacity_bytes()).sum::<usize>()
+        self.stacks
+            .iter()
+            .map(|s| s.capacity_bytes())
+            .sum::<usize>()
             + self.nodes.capacity_bytes()
             + self.leaf_prims.capacity_bytes()
             + self.counts.capacity() * 4
@@ -74,12 +77,26 @@ impl Workspace {
 
 /// Where a subtree may hand its right children to other workers.
 pub trait Spawn {
-    /// Offer the right child (cell, geometry box, primitive list) of a node at
-    /// `depth` to another worker. `parent` is the parent's node index local
-    /// to this subtree; `node_at` and `prim_at` are the local positions where
-    /// the child's nodes and leaf references would have started. Returns true
-    /// when the child was taken; the subtree then leaves it out.
-    fn try_spawn(&mut self, depth: usize, cell: &Aabb, geom: &Aabb, prims: &[u32], at: LinkPoint) -> bool;
+    /// Offer a right child (cell, geometry box, primitive list) at `depth` in
+    /// the tree, `heap` its position in the subtree (root 1, children of `h`
+    /// at `2h` and `2h + 1`), to another worker; `at` says where it hangs.
+    /// Returns true when the child was taken; the subtree then leaves it out.
+    fn try_spawn(&mut self, child: &Child<'_>, at: LinkPoint) -> bool;
+}
+
+/// A right child offered to [`Spawn::try_spawn`].
+#[derive(Clone, Copy, Debug)]
+pub struct Child<'a> {
+    /// Its cell.
+    pub cell: Aabb,
+    /// The tight box of its primitives in the cell.
+    pub geom: Aabb,
+    /// Its primitives.
+    pub prims: &'a [u32],
+    /// Its depth in the whole tree.
+    pub depth: usize,
+    /// Its heap position in the subtree being built.
+    pub heap: u32,
 }
 
 /// Where a spawned right child hangs in its parent subtree.
@@ -97,7 +114,7 @@ pub struct LinkPoint {
 pub struct NoSpawn;
 
 impl Spawn for NoSpawn {
-    fn try_spawn(&mut self, _: usize, _: &Aabb, _: &Aabb, _: &[u32], _: LinkPoint) -> bool {
+    fn try_spawn(&mut self, _: &Child<'_>, _: LinkPoint) -> bool {
         false
     }
 }
@@ -120,14 +137,29 @@ pub struct Subtree<'a, S: Spawn> {
 
 impl<S: Spawn> Subtree<'_, S> {
     /// Build the subtree of `cell` over the list `span` of stack `stack`;
-    /// `geom` is the tight box of the list's boxes clipped to the cell.
-    pub fn build(&mut self, cell: Aabb, geom: Aabb, stack: usize, span: Span, depth: usize) -> Result<(), Error> {
+    /// `geom` is the tight box of the list's boxes clipped to the cell;
+    /// `depth` counts from the root of the whole tree, `heap` is the node's
+    /// heap position in this subtree (1 at its root).
+    pub fn build(
+        &mut self,
+        cell: Aabb,
+        geom: Aabb,
+        stack: usize,
+        span: Span,
+        depth: usize,
+        heap: u32,
+    ) -> Result<(), Error> {
         let n = span.len();
         // Find the best split, or decide on a leaf.
         let split = if n <= self.params.max_leaf_prims || depth >= self.params.max_depth {
             Split::INVALID
         } else {
-            let Workspace { stacks, counts, exact, .. } = &mut *self.ws;
+            let Workspace {
+                stacks,
+                counts,
+                exact,
+                ..
+            } = &mut *self.ws;
             let prims = stacks[stack].get(span);
             if n <= self.params.exact_threshold {
                 find_split_exact(self.params, self.boxes, prims, &cell, exact)
@@ -151,27 +183,50 @@ impl<S: Spawn> Subtree<'_, S> {
                 let (prims, right_out) = right_stack.read_write(span, rspan);
                 (prims, left_stack.get_mut(lspan), right_out)
             };
-            split_prims(self.params, self.boxes, prims, &cell, split, left_out, right_out)
+            split_prims(
+                self.params,
+                self.boxes,
+                prims,
+                &cell,
+                split,
+                left_out,
+                right_out,
+            )
         };
         self.ws.stacks[LEFT].shrink(&mut lspan, part.left);
         self.ws.stacks[RIGHT].shrink(&mut rspan, part.right);
         let (left_cell, right_cell) = cell.split(split.axis, part.pos);
         // Left child first, right child after it (or on another worker).
-        self.build(left_cell, part.left_geom, LEFT, lspan, depth + 1)?;
+        let (left_heap, right_heap) = (
+            heap.saturating_mul(2),
+            heap.saturating_mul(2).saturating_add(1),
+        );
+        self.build(left_cell, part.left_geom, LEFT, lspan, depth + 1, left_heap)?;
         self.ws.stacks[LEFT].release(lspan);
         let right = self.local_node_count();
-        *self.ws.nodes.get_mut(self.node_base + me) = Node::inner(split.axis, part.pos, right as u32);
+        *self.ws.nodes.get_mut(self.node_base + me) =
+            Node::inner(split.axis, part.pos, right as u32);
         let at = LinkPoint {
             parent: me as u32,
             node_at: right as u32,
             prim_at: (self.ws.leaf_prims.len() - self.prim_base) as u32,
         };
-        let taken = {
-            let prims = self.ws.stacks[RIGHT].get(rspan);
-            self.spawn.try_spawn(depth + 1, &right_cell, &part.right_geom, prims, at)
+        let child = Child {
+            cell: right_cell,
+            geom: part.right_geom,
+            prims: self.ws.stacks[RIGHT].get(rspan),
+            depth: depth + 1,
+            heap: right_heap,
         };
-        if !taken {
-            self.build(right_cell, part.right_geom, RIGHT, rspan, depth + 1)?;
+        if !self.spawn.try_spawn(&child, at) {
+            self.build(
+                right_cell,
+                part.right_geom,
+                RIGHT,
+                rspan,
+                depth + 1,
+                right_heap,
+            )?;
         }
         self.ws.stacks[RIGHT].release(rspan);
         Ok(())
@@ -196,7 +251,9 @@ impl<S: Spawn> Subtree<'_, S> {
 
     fn leaf(&mut self, stack: usize, span: Span) -> Result<(), Error> {
         let offset = self.ws.leaf_prims.len() - self.prim_base;
-        let Workspace { stacks, leaf_prims, .. } = &mut *self.ws;
+        let Workspace {
+            stacks, leaf_prims, ..
+        } = &mut *self.ws;
         for &p in stacks[stack].get(span) {
             leaf_prims.push(p);
         }

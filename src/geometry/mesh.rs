@@ -144,7 +144,14 @@ mod tests {
         assert!(matches!(e, Error::NonFiniteVertex { vertex: 1, .. }), "{e}");
         let e = Mesh::new(vec![Vec3::ZERO; 3], vec![[0, 1, 2], [0, 3, 1]]).unwrap_err();
         assert!(
-            matches!(e, Error::IndexOutOfRange { triangle: 1, index: 3, .. }),
+            matches!(
+                e,
+                Error::IndexOutOfRange {
+                    triangle: 1,
+                    index: 3,
+                    ..
+                }
+            ),
             "{e}"
         );
         assert!(e.to_string().contains("triangle 1"));

@@ -136,7 +136,14 @@ mod tests {
 
     fn hit(o: Vec3, d: Vec3, tri: [Vec3; 3]) -> Option<TriangleHit> {
         let r = Ray::new(o, d);
-        intersect_triangle(&RayShear::new(&r), tri[0], tri[1], tri[2], 0.0, f32::INFINITY)
+        intersect_triangle(
+            &RayShear::new(&r),
+            tri[0],
+            tri[1],
+            tri[2],
+            0.0,
+            f32::INFINITY,
+        )
     }
 
     const TRI: [Vec3; 3] = [
@@ -173,7 +180,10 @@ mod tests {
             let s = i as f32 / 100.0;
             let o = Vec3::new(s, s, 3.0) + Vec3::new(0.1, -0.2, 0.0);
             let d = Vec3::new(s, s, 0.0) - o;
-            assert!(hit(o, d, t1).is_some() || hit(o, d, t2).is_some(), "slipped at {s}");
+            assert!(
+                hit(o, d, t1).is_some() || hit(o, d, t2).is_some(),
+                "slipped at {s}"
+            );
         }
     }
 }

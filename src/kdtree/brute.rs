@@ -38,7 +38,10 @@ impl BruteForce {
         let blocks = triangles
             .chunks(LANES)
             .map(|chunk| {
-                let mut b = Block { len: chunk.len(), ..Block::default() };
+                let mut b = Block {
+                    len: chunk.len(),
+                    ..Block::default()
+                };
                 for (lane, tri) in chunk.iter().enumerate() {
                     for (corner, p) in tri.iter().enumerate() {
                         for axis in 0..3 {
@@ -120,7 +123,8 @@ impl BruteForce {
                 t[i] = ts * rcp;
                 bu[i] = v * rcp;
                 bv[i] = w * rcp;
-                ok[i] = (!(neg & pos) & (det != 0.0) & (t[i] > ray.t_min) & (t[i] < ray.t_max)) as u32;
+                ok[i] =
+                    (!(neg & pos) & (det != 0.0) & (t[i] > ray.t_min) & (t[i] < ray.t_max)) as u32;
             }
             if redo.iter().chain(ok.iter()).fold(0, |a, &m| a | m) == 0 {
                 continue;
@@ -129,10 +133,19 @@ impl BruteForce {
                 let prim = (bi * LANES + i) as u32;
                 let hit = if redo[i] != 0 {
                     let [p0, p1, p2] = self.triangles[prim as usize];
-                    intersect_triangle(&s, p0, p1, p2, ray.t_min, ray.t_max)
-                        .map(|h| Hit { t: h.t, prim, u: h.u, v: h.v })
+                    intersect_triangle(&s, p0, p1, p2, ray.t_min, ray.t_max).map(|h| Hit {
+                        t: h.t,
+                        prim,
+                        u: h.u,
+                        v: h.v,
+                    })
                 } else if ok[i] != 0 {
-                    Some(Hit { t: t[i], prim, u: bu[i], v: bv[i] })
+                    Some(Hit {
+                        t: t[i],
+                        prim,
+                        u: bu[i],
+                        v: bv[i],
+                    })
                 } else {
                     None
                 };

@@ -18,6 +18,7 @@
 
 mod brute;
 mod node;
+pub mod packet;
 mod stats;
 mod traverse;
 mod validate;
@@ -55,7 +56,12 @@ impl NodeTree {
     }
 
     /// Assemble a tree from its parts; [`NodeTree::validate_with`] checks it.
-    pub fn from_parts(nodes: Vec<Node>, prim_indices: Vec<u32>, bounds: Aabb, prim_count: usize) -> NodeTree {
+    pub fn from_parts(
+        nodes: Vec<Node>,
+        prim_indices: Vec<u32>,
+        bounds: Aabb,
+        prim_count: usize,
+    ) -> NodeTree {
         NodeTree {
             nodes,
             prim_indices,
@@ -201,7 +207,8 @@ pub fn brute_force_occluded(mesh: &Mesh, ray: &Ray) -> bool {
         return false;
     }
     let shear = RayShear::new(ray);
-    mesh_triangles(mesh).any(|(_, [a, b, c])| intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max).is_some())
+    mesh_triangles(mesh)
+        .any(|(_, [a, b, c])| intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max).is_some())
 }
 
 fn mesh_triangles(mesh: &Mesh) -> impl Iterator<Item = (u32, [Vec3; 3])> + '_ {
@@ -220,7 +227,12 @@ pub fn brute_force_intersect_triangles(
     let mut best: Option<Hit> = None;
     for (prim, [a, b, c]) in triangles {
         if let Some(h) = intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max) {
-            let h = Hit { t: h.t, prim, u: h.u, v: h.v };
+            let h = Hit {
+                t: h.t,
+                prim,
+                u: h.u,
+                v: h.v,
+            };
             if best.is_none_or(|b| h.is_before(&b)) {
                 best = Some(h);
             }

@@ -33,7 +33,10 @@ impl Node {
     #[inline]
     pub fn inner(axis: usize, pos: f32, right: u32) -> Node {
         debug_assert!(axis < 3, "axis {axis} out of range");
-        debug_assert!(right <= MAX_NODE_FIELD, "right child index overflows 30 bits");
+        debug_assert!(
+            right <= MAX_NODE_FIELD,
+            "right child index overflows 30 bits"
+        );
         Node {
             word0: (right << 2) | axis as u32,
             word1: pos.to_bits(),
@@ -106,7 +109,12 @@ impl Node {
 impl std::fmt::Debug for Node {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         if self.is_leaf() {
-            write!(f, "Leaf(offset {}, count {})", self.prim_offset(), self.prim_count())
+            write!(
+                f,
+                "Leaf(offset {}, count {})",
+                self.prim_offset(),
+                self.prim_count()
+            )
         } else {
             write!(
                 f,
@@ -127,7 +135,10 @@ mod tests {
     fn fields_round_trip() {
         let n = Node::inner(2, -1.5, MAX_NODE_FIELD);
         assert!(!n.is_leaf());
-        assert_eq!((n.axis(), n.split_pos(), n.right_child()), (2, -1.5, MAX_NODE_FIELD));
+        assert_eq!(
+            (n.axis(), n.split_pos(), n.right_child()),
+            (2, -1.5, MAX_NODE_FIELD)
+        );
         let l = Node::leaf(u32::MAX, 7);
         assert!(l.is_leaf());
         assert_eq!((l.prim_offset(), l.prim_count()), (u32::MAX, 7));

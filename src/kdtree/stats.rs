@@ -75,9 +75,21 @@ impl NodeTree {
             }
         }
         let full = s.leaves - s.empty_leaves;
-        s.avg_leaf_size = if full > 0 { s.prim_refs as f64 / full as f64 } else { 0.0 };
-        s.refs_per_prim = if s.prims > 0 { s.prim_refs as f64 / s.prims as f64 } else { 0.0 };
-        s.empty_leaf_fraction = if s.leaves > 0 { s.empty_leaves as f64 / s.leaves as f64 } else { 0.0 };
+        s.avg_leaf_size = if full > 0 {
+            s.prim_refs as f64 / full as f64
+        } else {
+            0.0
+        };
+        s.refs_per_prim = if s.prims > 0 {
+            s.prim_refs as f64 / s.prims as f64
+        } else {
+            0.0
+        };
+        s.empty_leaf_fraction = if s.leaves > 0 {
+            s.empty_leaves as f64 / s.leaves as f64
+        } else {
+            0.0
+        };
         s
     }
 }

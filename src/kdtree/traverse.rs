@@ -165,33 +165,65 @@ impl Prepared {
         if d == 0.0 {
             // Parallel to the plane: the origin's side, or both when on it.
             return if o < split {
-                Step { near: whole(left), far: None }
+                Step {
+                    near: whole(left),
+                    far: None,
+                }
             } else if o > split {
-                Step { near: whole(right), far: None }
+                Step {
+                    near: whole(right),
+                    far: None,
+                }
             } else {
-                Step { near: whole(left), far: Some(whole(right)) }
+                Step {
+                    near: whole(left),
+                    far: Some(whole(right)),
+                }
             };
         }
         // The line crosses the plane at tp: before it on the near side.
         let tp = (split - o) * self.inv[axis];
-        let (near, far) = if d > 0.0 { (left, right) } else { (right, left) };
+        let (near, far) = if d > 0.0 {
+            (left, right)
+        } else {
+            (right, left)
+        };
         let visit_near = t0 <= tp + self.tol;
         let visit_far = tp - self.tol <= t1;
         match (visit_near, visit_far) {
             (true, true) => Step {
-                near: Entry { node: near, t0, t1: t1.min(tp + self.tol) },
-                far: Some(Entry { node: far, t0: t0.max(tp - self.tol), t1 }),
+                near: Entry {
+                    node: near,
+                    t0,
+                    t1: t1.min(tp + self.tol),
+                },
+                far: Some(Entry {
+                    node: far,
+                    t0: t0.max(tp - self.tol),
+                    t1,
+                }),
             },
             (true, false) => Step {
-                near: Entry { node: near, t0, t1: t1.min(tp + self.tol) },
+                near: Entry {
+                    node: near,
+                    t0,
+                    t1: t1.min(tp + self.tol),
+                },
                 far: None,
             },
             (false, true) => Step {
-                near: Entry { node: far, t0: t0.max(tp - self.tol), t1 },
+                near: Entry {
+                    node: far,
+                    t0: t0.max(tp - self.tol),
+                    t1,
+                },
                 far: None,
             },
             // Only reachable through NaN: visit both, whole interval.
-            (false, false) => Step { near: whole(near), far: Some(whole(far)) },
+            (false, false) => Step {
+                near: whole(near),
+                far: Some(whole(far)),
+            },
         }
     }
 }

@@ -16,10 +16,20 @@ impl NodeTree {
     ///   and each of its primitives' boxes overlaps the leaf's cell;
     /// - the root box holds every primitive's box, and every primitive with a
     ///   non-empty box is referenced by some leaf.
-    pub fn validate_with(&self, prim_count: usize, bounds: impl Fn(usize) -> Aabb) -> Result<(), Error> {
+    pub fn validate_with(
+        &self,
+        prim_count: usize,
+        bounds: impl Fn(usize) -> Aabb,
+    ) -> Result<(), Error> {
         let bad = |node: usize, message: String| Err(Error::InvalidTree { node, message });
         if self.prim_count != prim_count {
-            return bad(0, format!("built over {} primitives, checked against {prim_count}", self.prim_count));
+            return bad(
+                0,
+                format!(
+                    "built over {} primitives, checked against {prim_count}",
+                    self.prim_count
+                ),
+            );
         }
         if self.nodes.is_empty() {
             return bad(0, "no root node".into());
@@ -29,7 +39,10 @@ impl NodeTree {
         let mut stack = vec![(0usize, self.bounds, 0usize)];
         while let Some((index, cell, depth)) = stack.pop() {
             if index >= self.nodes.len() {
-                return bad(index, format!("index beyond the {} nodes", self.nodes.len()));
+                return bad(
+                    index,
+                    format!("index beyond the {} nodes", self.nodes.len()),
+                );
             }
             if std::mem::replace(&mut visited[index], true) {
                 return bad(index, "reached twice".into());
@@ -41,7 +54,13 @@ impl NodeTree {
             if n.is_leaf() {
                 let (start, count) = (n.prim_offset() as usize, n.prim_count() as usize);
                 if start + count > self.prim_indices.len() {
-                    return bad(index, format!("leaf range {start}+{count} beyond the {} indices", self.prim_indices.len()));
+                    return bad(
+                        index,
+                        format!(
+                            "leaf range {start}+{count} beyond the {} indices",
+                            self.prim_indices.len()
+                        ),
+                    );
                 }
                 for &p in &self.prim_indices[start..start + count] {
                     let p = p as usize;
@@ -49,18 +68,27 @@ impl NodeTree {
                         return bad(index, format!("primitive {p} out of range"));
                     }
                     if !bounds(p).overlaps(&cell) {
-                        return bad(index, format!("primitive {p} does not overlap the leaf's cell {cell:?}"));
+                        return bad(
+                            index,
+                            format!("primitive {p} does not overlap the leaf's cell {cell:?}"),
+                        );
                     }
                     referenced[p] = true;
                 }
             } else {
                 let (axis, pos) = (n.axis(), n.split_pos());
                 if !(cell.min[axis] <= pos && pos <= cell.max[axis]) {
-                    return bad(index, format!("split {pos} on axis {axis} outside the cell {cell:?}"));
+                    return bad(
+                        index,
+                        format!("split {pos} on axis {axis} outside the cell {cell:?}"),
+                    );
                 }
                 let right = n.right_child() as usize;
                 if right <= index + 1 {
-                    return bad(index, format!("right child {right} does not lie beyond the left child"));
+                    return bad(
+                        index,
+                        format!("right child {right} does not lie beyond the left child"),
+                    );
                 }
                 let (lo, hi) = cell.split(axis, pos);
                 stack.push((right, hi, depth + 1));

@@ -34,7 +34,14 @@ pub struct PointLight {
 
 impl Camera {
     /// A camera at `eye` looking at `target` with `up` roughly up.
-    pub fn look_at(eye: Vec3, target: Vec3, up: Vec3, fov_y_degrees: f32, width: u32, height: u32) -> Camera {
+    pub fn look_at(
+        eye: Vec3,
+        target: Vec3,
+        up: Vec3,
+        fov_y_degrees: f32,
+        width: u32,
+        height: u32,
+    ) -> Camera {
         let forward = (target - eye).normalize_or(Vec3::NEG_Z);
         let mut right = forward.cross(up).normalize_or_zero();
         if right == Vec3::ZERO {
@@ -85,7 +92,10 @@ impl Camera {
         let aspect = self.width as f32 / self.height as f32;
         let sx = (2.0 * px / self.width as f32 - 1.0) * h * aspect;
         let sy = (1.0 - 2.0 * py / self.height as f32) * h;
-        Ray::new(self.eye, (self.forward + self.right * sx + self.up * sy).normalize())
+        Ray::new(
+            self.eye,
+            (self.forward + self.right * sx + self.up * sy).normalize(),
+        )
     }
 
     /// All primary rays, row by row.

@@ -31,7 +31,9 @@ pub fn load_shared(name: &str) -> Mesh {
 
 /// The standard view's primary rays at `size` x `size`.
 pub fn standard_rays(mesh: &Mesh, size: u32) -> Vec<Ray> {
-    Camera::standard_view(mesh.bounds(), size, size).rays().collect()
+    Camera::standard_view(mesh.bounds(), size, size)
+        .rays()
+        .collect()
 }
 
 /// Exact agreement: same triangle, same bits of `t`.
@@ -65,5 +67,11 @@ pub fn assert_matches_brute_force(what: &str, mesh: &Mesh, tree: &KdTree, rays: 
         }
     });
     let bad = bad.into_inner();
-    assert_eq!(bad, 0, "{what}: {bad} of {} rays disagree; first: {}", rays.len(), first.into_inner().unwrap_or_default());
+    assert_eq!(
+        bad,
+        0,
+        "{what}: {bad} of {} rays disagree; first: {}",
+        rays.len(),
+        first.into_inner().unwrap_or_default()
+    );
 }

@@ -1,0 +1,322 @@
+//! The events of the sweep (Wald and Havran 2006, section 4): each primitive
+//! of a node has, per axis, a start and an end event at the bounds of its
+//! box clipped to the cell, or one planar event when the box is flat on that
+//! axis. Sorted by position and then kind (end, planar, start), one linear
+//! sweep per axis counts the primitives on each side of every candidate
+//! plane.
+
+use crate::build::split::{Params, Split};
+use crate::geometry::Aabb;
+
+/// Kind of an event that closes a box.
+pub const END: u32 = 0;
+/// Kind of the event of a box flat on the axis.
+pub const PLANAR: u32 = 1;
+/// Kind of an event that opens a box.
+pub const START: u32 = 2;
+
+/// Bits of the primitive index in an event.
+pub const PRIM_BITS: u32 = 30;
+/// The most primitives an exact build may have.
+pub const MAX_PRIMS: usize = 1 << PRIM_BITS;
+
+/// One event, packed in 64 bits so that integer order is the sweep's order:
+/// ```text
+/// bits 32..64  the position, as order-preserving f32 bits (-0 made +0)
+/// bits 30..32  kind: END < PLANAR < START
+/// bits  0..30  primitive index
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Event(u64);
+
+impl Event {
+    /// An event of `prim` (below [`MAX_PRIMS`]) at `pos` (not NaN).
+    #[inline]
+    pub fn new(pos: f32, kind: u32, prim: u32) -> Event {
+        debug_assert!((prim as usize) < MAX_PRIMS && kind <= START && !pos.is_nan());
+        Event(((order_key(pos) as u64) << 32) | ((kind as u64) << PRIM_BITS) | prim as u64)
+    }
+
+    /// The position as an order-preserving key.
+    #[inline]
+    pub fn key(self) -> u32 {
+        (self.0 >> 32) as u32
+    }
+
+    /// The position.
+    #[inline]
+    pub fn pos(self) -> f32 {
+        from_order_key(self.key())
+    }
+
+    /// END, PLANAR or START.
+    #[inline]
+    pub fn kind(self) -> u32 {
+        ((self.0 >> PRIM_BITS) & 3) as u32
+    }
+
+    /// The primitive.
+    #[inline]
+    pub fn prim(self) -> u32 {
+        (self.0 as u32) & (MAX_PRIMS as u32 - 1)
+    }
+}
+
+/// The bits of `f` mapped so that unsigned order is float order; `-0` maps
+/// as `+0`, so equal positions have equal keys.
+#[inline]
+pub fn order_key(f: f32) -> u32 {
+    let bits = (f + 0.0).to_bits();
+    if bits >> 31 == 1 {
+        !bits
+    } else {
+        bits | 0x8000_0000
+    }
+}
+
+/// The inverse of [`order_key`].
+#[inline]
+pub fn from_order_key(k: u32) -> f32 {
+    f32::from_bits(if k >> 31 == 1 { k & 0x7fff_ffff } else { !k })
+}
+
+/// Append the events of `prim` with box `b` on `axis` to `out`.
+#[inline]
+pub fn push_events(out: &mut Vec<Event>, b: &Aabb, axis: usize, prim: u32) {
+    let (lo, hi) = (b.min[axis], b.max[axis]);
+    if lo == hi {
+        out.push(Event::new(lo, PLANAR, prim));
+    } else {
+        out.push(Event::new(lo, START, prim));
+        out.push(Event::new(hi, END, prim));
+    }
+}
+
+/// A split plane of the sweep and the side its planar primitives go to.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlaneSplit {
+    /// Axis, position and cost.
+    pub split: Split,
+    /// Primitives lying in the plane go left (else right).
+    pub planar_left: bool,
+}
+
+impl PlaneSplit {
+    /// No split.
+    pub const INVALID: PlaneSplit = PlaneSplit {
+        split: Split::INVALID,
+        planar_left: true,
+    };
+}
+
+/// The best plane over every event of a node of `n` primitives within
+/// `cell`: one sweep per axis over its sorted events. At each position `p`
+/// the left count is the primitives whose box starts below `p` and the right
+/// count those whose box ends above it; boxes lying in the plane are tried on
+/// either side, left first. Ties keep the first found (axis x, y, z; lower
+/// positions first), so the result is what a brute-force search in the same
+/// order finds.
+pub fn find_best_plane(
+    params: &Params,
+    cell: &Aabb,
+    n: usize,
+    events: &[Vec<Event>; 3],
+) -> PlaneSplit {
+    let inv_area = 1.0 / cell.surface_area();
+    let mut best = PlaneSplit::INVALID;
+    for (axis, ev) in events.iter().enumerate() {
+        let (mut left, mut right) = (0usize, n);
+        let mut i = 0;
+        while i < ev.len() {
+            // Count the ends, planars and starts at this position.
+            let key = ev[i].key();
+            let mut count = [0usize; 3];
+            while i < ev.len() && ev[i].key() == key {
+                count[ev[i].kind() as usize] += 1;
+                i += 1;
+            }
+            let [ends, planars, starts] = count;
+            right -= ends + planars;
+            let pos = from_order_key(key);
+            let s = params.candidate(
+                cell,
+                inv_area,
+                axis,
+                pos,
+                (left + planars) as f32,
+                right as f32,
+            );
+            if s.cost < best.split.cost {
+                best = PlaneSplit {
+                    split: s,
+                    planar_left: true,
+                };
+            }
+            if planars > 0 {
+                let s = params.candidate(
+                    cell,
+                    inv_area,
+                    axis,
+                    pos,
+                    left as f32,
+                    (right + planars) as f32,
+                );
+                if s.cost < best.split.cost {
+                    best = PlaneSplit {
+                        split: s,
+                        planar_left: false,
+                    };
+                }
+            }
+            left += starts + planars;
+        }
+        debug_assert_eq!(
+            (left, right),
+            (n, 0),
+            "events of axis {axis} do not match {n} primitives"
+        );
+    }
+    best
+}
+
+/// Side of a primitive against the split plane.
+pub const BOTH: u8 = 0;
+/// Only in the left child.
+pub const LEFT_ONLY: u8 = 1;
+/// Only in the right child.
+pub const RIGHT_ONLY: u8 = 2;
+
+/// Classify the primitives of a node against `plane` from the events of its
+/// axis: `side[prim]` becomes LEFT_ONLY, RIGHT_ONLY or BOTH, and the
+/// primitives that straddle the plane (BOTH) are appended to `straddlers` in
+/// event order. The rule is the sweep's: left when the box starts below the
+/// plane, right when it ends above it, a box in the plane on the side the
+/// split chose. Returns how many are left only and right only.
+pub fn classify(
+    axis_events: &[Event],
+    plane: &PlaneSplit,
+    side: &mut [u8],
+    straddlers: &mut Vec<u32>,
+) -> (usize, usize) {
+    let key = order_key(plane.split.pos);
+    let (mut left, mut right) = (0usize, 0usize);
+    for &e in axis_events {
+        let p = e.prim() as usize;
+        let k = e.key();
+        match e.kind() {
+            // A start comes before its end in the list.
+            START => {
+                if k >= key {
+                    side[p] = RIGHT_ONLY;
+                    right += 1;
+                } else {
+                    side[p] = BOTH;
+                }
+            }
+            END => {
+                if k <= key {
+                    side[p] = LEFT_ONLY;
+                    left += 1;
+                } else if side[p] == BOTH {
+                    straddlers.push(p as u32);
+                }
+            }
+            _ => {
+                let goes_left = k < key || (k == key && plane.planar_left);
+                side[p] = if goes_left { LEFT_ONLY } else { RIGHT_ONLY };
+                if goes_left {
+                    left += 1;
+                } else {
+                    right += 1;
+                }
+            }
+        }
+    }
+    (left, right)
+}
+
+/// Split one axis's sorted events into the children's: events of LEFT_ONLY
+/// primitives go to `left` and of RIGHT_ONLY ones to `right`, in order,
+/// merged with the sorted new events of the straddlers (`new_left`,
+/// `new_right`); events of straddlers themselves are dropped.
+pub fn split_axis_events(
+    events: &[Event],
+    side: &[u8],
+    new_left: &[Event],
+    new_right: &[Event],
+    left: &mut Vec<Event>,
+    right: &mut Vec<Event>,
+) {
+    let (mut il, mut ir) = (0usize, 0usize);
+    for &e in events {
+        match side[e.prim() as usize] {
+            LEFT_ONLY => {
+                while il < new_left.len() && new_left[il] < e {
+                    left.push(new_left[il]);
+                    il += 1;
+                }
+                left.push(e);
+            }
+            RIGHT_ONLY => {
+                while ir < new_right.len() && new_right[ir] < e {
+                    right.push(new_right[ir]);
+                    ir += 1;
+                }
+                right.push(e);
+            }
+            _ => {}
+        }
+    }
+    left.extend_from_slice(&new_left[il..]);
+    right.extend_from_slice(&new_right[ir..]);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_keep_float_order() {
+        let values = [
+            f32::NEG_INFINITY,
+            -1e30,
+            -1.0,
+            -1e-40,
+            0.0,
+            1e-40,
+            1.0,
+            1e30,
+            f32::INFINITY,
+        ];
+        for w in values.windows(2) {
+            assert!(order_key(w[0]) < order_key(w[1]), "{} {}", w[0], w[1]);
+        }
+        for v in values {
+            assert_eq!(from_order_key(order_key(v)), v);
+        }
+        assert_eq!(order_key(-0.0), order_key(0.0));
+    }
+
+    #[test]
+    fn events_sort_by_position_then_kind() {
+        let mut ev = vec![
+            Event::new(1.0, START, 3),
+            Event::new(1.0, END, 7),
+            Event::new(-0.0, START, 1),
+            Event::new(1.0, PLANAR, 2),
+            Event::new(0.5, END, 1),
+        ];
+        ev.sort_unstable();
+        let got: Vec<(f32, u32, u32)> = ev.iter().map(|e| (e.pos(), e.kind(), e.prim())).collect();
+        assert_eq!(
+            got,
+            [
+                (0.0, START, 1),
+                (0.5, END, 1),
+                (1.0, END, 7),
+                (1.0, PLANAR, 2),
+                (1.0, START, 3)
+            ]
+        );
+    }
+}

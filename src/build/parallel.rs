@@ -1,0 +1,678 @@
+//! The parallel build (paper, section 4): bounds, clustering, subtree tasks
+//! on the runtime's task pool, and the merge into one flat tree.
+//!
+//! Every region of the initial clustering is a task. A worker builds its
+//! task's subtree left-first into its own chunk pools; while the subtree is
+//! shallow (`spawn_depth`) it offers each right child to the task pool and
+//! goes on with the left, building the child itself when the pool is full.
+//! Each task's nodes form one contiguous *block* in its worker's node pool,
+//! pre-ordered, with *links* where an offered child was taken.
+//!
+//! The merge lays every block out exactly where a sequential pre-order build
+//! would have put its nodes (a linked subtree is inserted at the point where
+//! its parent's left subtree ends), so the tree is byte for byte the same
+//! whichever worker built what and whether an offer was taken.
+
+use std::sync::atomic::{AtomicU32, Ordering};
+
+use kdray_runtime::{TaskContext, TaskPool, WorkerPool};
+use parking_lot::Mutex;
+
+use super::cluster::{bin_slice, choose_planes, Clusters};
+use super::prims::PrimBoxes;
+use super::split::Params;
+use super::subtree::{Child, LinkPoint, Spawn, Subtree, Workspace, LEFT};
+use super::BuildConfig;
+use crate::geometry::{Aabb, Mesh};
+use crate::kdtree::{Node, NodeTree, MAX_NODE_FIELD};
+use crate::Error;
+
+/// What a task builds.
+#[derive(Clone, Copy, Debug)]
+enum TaskKind {
+    /// Claim regions of the clustering one after another until none is left
+    /// (as many of these are seeded as the pool holds, at most one per region).
+    Regions,
+    /// Region `j` of the clustering.
+    Region(u32),
+    /// An offered right child, its data in spawn slot `s`.
+    Spawned(u32),
+}
+
+/// A unit of work in the task pool.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Task {
+    id: u32,
+    kind: TaskKind,
+}
+
+/// An offered child waiting for a worker: its own copy of the index list.
+#[derive(Debug, Default)]
+struct SpawnSlot {
+    cell: Aabb,
+    geom: Aabb,
+    depth: usize,
+    heap: u32,
+    prims: Vec<u32>,
+}
+
+/// One task's output in its worker's pools.
+#[derive(Clone, Copy, Debug, Default)]
+struct Block {
+    id: u32,
+    node_start: usize,
+    node_count: usize,
+    prim_start: usize,
+    prim_count: usize,
+    link_start: usize,
+    link_count: usize,
+}
+
+/// A child block hanging in a parent block.
+#[derive(Clone, Copy, Debug, Default)]
+struct Link {
+    at: LinkPoint,
+    /// The parent's right child is the linked block (false: the linked block
+    /// is the parent's left child, used by the top levels).
+    right: bool,
+    /// No parent node in this block (the top block's only region).
+    rootless: bool,
+    child: u32,
+}
+
+/// One worker's state, kept between frames.
+#[derive(Debug, Default)]
+struct WorkerState {
+    ws: Workspace,
+    blocks: Vec<Block>,
+    links: Vec<Link>,
+    bins: Vec<u32>,
+}
+
+/// Where each task's block ended up, and the merge's bookkeeping.
+#[derive(Clone, Copy, Debug, Default)]
+struct Placed {
+    worker: u32,
+    block: u32,
+    total_nodes: usize,
+    total_prims: usize,
+}
+
+/// Memory of the parallel builder, kept from frame to frame.
+#[derive(Debug, Default)]
+pub(crate) struct ParallelState {
+    workers: Vec<Mutex<WorkerState>>,
+    slots: Vec<Mutex<SpawnSlot>>,
+    tasks: Option<TaskPool<Task>>,
+    clusters: Clusters,
+    bins: Vec<u32>,
+    top_nodes: Vec<Node>,
+    top_links: Vec<Link>,
+    placed: Vec<Placed>,
+    region_depth: Vec<usize>,
+    pending: Vec<(u32, usize, usize)>,
+    shifts: Vec<(usize, usize)>,
+}
+
+/// Hands right children to the task pool (or refuses, and the subtree
+/// builds them itself).
+struct TaskSpawner<'a> {
+    ctx: &'a TaskContext<'a, Task>,
+    slots: &'a [Mutex<SpawnSlot>],
+    links: &'a mut Vec<Link>,
+    next_id: &'a AtomicU32,
+    /// First slot of this region's subtree.
+    slot_base: usize,
+    /// Offers stop below this heap position (the subtree's top levels).
+    heap_limit: u32,
+}
+
+impl Spawn for TaskSpawner<'_> {
+    fn try_spawn(&mut self, child: &Child<'_>, at: LinkPoint) -> bool {
+        if child.heap >= self.heap_limit {
+            return false;
+        }
+        let slot = self.slot_base + child.heap as usize;
+        {
+            let mut s = self.slots[slot].lock();
+            s.cell = child.cell;
+            s.geom = child.geom;
+            s.depth = child.depth;
+            s.heap = child.heap;
+            s.prims.clear();
+            s.prims.extend_from_slice(child.prims);
+        }
+        let id = self.next_id.fetch_add(1, Ordering::Relaxed);
+        let task = Task {
+            id,
+            kind: TaskKind::Spawned(slot as u32),
+        };
+        if self.ctx.try_push(task).is_err() {
+            return false;
+        }
+        self.links.push(Link {
+            at,
+            right: true,
+            rootless: false,
+            child: id,
+        });
+        true
+    }
+}
+
+impl ParallelState {
+    /// Size the per-worker and per-slot state for `threads` workers.
+    fn prepare(
+        &mut self,
+        config: &BuildConfig,
+        threads: usize,
+        regions: usize,
+    ) -> Result<(), Error> {
+        if self.workers.len() < threads {
+            self.workers.resize_with(threads, Default::default);
+        }
+        let per_region = 1usize << (config.spawn_depth + 1);
+        let slots = regions * per_region;
+        if self.slots.len() < slots {
+            self.slots.resize_with(slots, Default::default);
+        }
+        let max_tasks = regions + slots;
+        let capacity_ok = self
+            .tasks
+            .as_ref()
+            .is_some_and(|t| t.capacity() == config.task_pool_capacity);
+        if !capacity_ok {
+            self.tasks = Some(TaskPool::with_capacity(config.task_pool_capacity)?);
+        }
+        for w in &mut self.workers {
+            let w = w.get_mut();
+            w.ws.reset(config.bins);
+            w.blocks.clear();
+            w.links.clear();
+            // Room for every task and link a frame can make: no growth later.
+            w.blocks.reserve(max_tasks);
+            w.links.reserve(max_tasks);
+        }
+        self.placed.clear();
+        self.placed.reserve(max_tasks);
+        self.pending.reserve(max_tasks);
+        self.shifts.reserve(max_tasks + 1);
+        Ok(())
+    }
+}
+
+/// Fill `boxes` and the tree's triangle copy from `mesh` in parallel;
+/// returns the scene box.
+pub(crate) fn parallel_bounds(
+    pool: &WorkerPool,
+    mesh: &Mesh,
+    boxes: &mut PrimBoxes,
+    triangles: &mut Vec<[glam::Vec3; 3]>,
+) -> Aabb {
+    let n = mesh.len();
+    boxes.resize(n);
+    triangles.resize(n, [glam::Vec3::ZERO; 3]);
+    const CHUNK: usize = 8192;
+    let [x0, y0, z0] = &mut boxes.min;
+    let [x1, y1, z1] = &mut boxes.max;
+    let chunks = x0
+        .chunks_mut(CHUNK)
+        .zip(y0.chunks_mut(CHUNK))
+        .zip(z0.chunks_mut(CHUNK))
+        .zip(x1.chunks_mut(CHUNK))
+        .zip(y1.chunks_mut(CHUNK))
+        .zip(z1.chunks_mut(CHUNK))
+        .zip(triangles.chunks_mut(CHUNK))
+        .enumerate();
+    let chunks = Mutex::new(chunks);
+    let scene = Mutex::new(Aabb::EMPTY);
+    pool.broadcast(|_| {
+        let mut local = Aabb::EMPTY;
+        // Take chunks until none is left: each is written by one worker.
+        loop {
+            let next = chunks.lock().next();
+            let Some((c, ((((((x0, y0), z0), x1), y1), z1), tris))) = next else {
+                break;
+            };
+            for k in 0..x0.len() {
+                let i = c * CHUNK + k;
+                let t = mesh.triangle(i);
+                let b = mesh.triangle_bounds(i);
+                tris[k] = t;
+                (x0[k], y0[k], z0[k]) = (b.min.x, b.min.y, b.min.z);
+                (x1[k], y1[k], z1[k]) = (b.max.x, b.max.y, b.max.z);
+                local = local.union(b);
+            }
+        }
+        let mut s = scene.lock();
+        *s = s.union(local);
+    });
+    scene.into_inner()
+}
+
+/// Build the node tree over `boxes` (scene box `scene`) with the pool's
+/// workers into `out`.
+pub(crate) fn build_parallel(
+    pool: &WorkerPool,
+    config: &BuildConfig,
+    boxes: &PrimBoxes,
+    scene: Aabb,
+    state: &mut ParallelState,
+    out: &mut NodeTree,
+) -> Result<(), Error> {
+    let n = boxes.len();
+    let threads = pool.threads();
+    let params = Params::new(config, n);
+    let wanted_regions = threads * config.cluster_factor;
+    let bins = (config.cluster_bins_per_thread * threads).max(2);
+    let axis = scene.longest_axis();
+
+    // Cluster: per-worker min-max bins along the longest axis, summed.
+    state.prepare(config, threads, wanted_regions)?;
+    for w in &mut state.workers {
+        let b = &mut w.get_mut().bins;
+        b.clear();
+        b.resize(2 * bins, 0);
+    }
+    let workers = &state.workers;
+    pool.for_each_slice(n, |w, range| {
+        bin_slice(boxes, range, &scene, axis, &mut workers[w].lock().bins)
+    });
+    state.bins.clear();
+    state.bins.resize(2 * bins, 0);
+    for w in &state.workers[..threads] {
+        for (s, &c) in state.bins.iter_mut().zip(w.lock().bins.iter()) {
+            *s += c;
+        }
+    }
+    choose_planes(
+        &state.bins,
+        &scene,
+        axis,
+        wanted_regions,
+        &mut state.clusters,
+    );
+    let regions = state.clusters.regions();
+
+    // The top levels: one inner node per clustering plane, regions linked in.
+    state.top_nodes.clear();
+    state.top_links.clear();
+    state.region_depth.clear();
+    state.region_depth.resize(regions, 0);
+    top_tree(
+        &state.clusters,
+        0,
+        regions,
+        0,
+        &mut state.top_nodes,
+        &mut state.top_links,
+        &mut state.region_depth,
+    );
+
+    // Subtrees: every region a task; right children offered while shallow.
+    let tasks = state.tasks.as_ref().expect("prepared");
+    for _ in 0..regions.min(tasks.capacity()) {
+        tasks
+            .try_push(Task {
+                id: 0,
+                kind: TaskKind::Regions,
+            })
+            .expect("the pool was empty and has room for this many");
+    }
+    let next_region = AtomicU32::new(0);
+    let next_id = AtomicU32::new(regions as u32);
+    let error = Mutex::new(None::<Error>);
+    let per_region = 1usize << (config.spawn_depth + 1);
+    let heap_limit = 1u32 << (config.spawn_depth + 1);
+    let clusters = &state.clusters;
+    let slots = &state.slots;
+    let region_depth = &state.region_depth;
+    let run = |ctx: &TaskContext<'_, Task>, task: Task| {
+        if error.lock().is_some() {
+            return;
+        }
+        let mut guard = workers[ctx.worker()].lock();
+        let WorkerState {
+            ws, blocks, links, ..
+        } = &mut *guard;
+        let node_start = ws.nodes.len();
+        let prim_start = ws.leaf_prims.len();
+        let link_start = links.len();
+        // The task's cell, geometry and list (in the worker's left stack).
+        let (cell, geom, depth, heap, region, span) = match task.kind {
+            TaskKind::Region(j) => {
+                let j = j as usize;
+                let cell = clusters.cell(&scene, j);
+                let span = ws.stacks[LEFT].alloc(n);
+                let list = ws.stacks[LEFT].get_mut(span);
+                let mut count = 0;
+                let mut geom = Aabb::EMPTY;
+                let (mins, maxs) = (&boxes.min[axis], &boxes.max[axis]);
+                for i in 0..n {
+                    if clusters.contains(j, mins[i], maxs[i]) {
+                        list[count] = i as u32;
+                        count += 1;
+                        geom = geom.union(boxes.get(i).intersection(cell));
+                    }
+                }
+                let mut span = span;
+                ws.stacks[LEFT].shrink(&mut span, count);
+                (cell, geom, region_depth[j], 1u32, j, span)
+            }
+            TaskKind::Regions => unreachable!("region tokens are unpacked before a block starts"),
+            TaskKind::Spawned(s) => {
+                let slot = slots[s as usize].lock();
+                let span = ws.stacks[LEFT].alloc(slot.prims.len());
+                ws.stacks[LEFT].get_mut(span).copy_from_slice(&slot.prims);
+                (
+                    slot.cell,
+                    slot.geom,
+                    slot.depth,
+                    slot.heap,
+                    s as usize / per_region,
+                    span,
+                )
+            }
+        };
+        let mut sub = Subtree {
+            params: &params,
+            boxes,
+            ws,
+            spawn: TaskSpawner {
+                ctx,
+                slots,
+                links,
+                next_id: &next_id,
+                slot_base: region * per_region,
+                heap_limit,
+            },
+            node_base: node_start,
+            prim_base: prim_start,
+        };
+        let result = sub.build(cell, geom, LEFT, span, depth, heap);
+        ws.stacks[LEFT].release(span);
+        if let Err(e) = result {
+            error.lock().get_or_insert(e);
+            return;
+        }
+        blocks.push(Block {
+            id: task.id,
+            node_start,
+            node_count: ws.nodes.len() - node_start,
+            prim_start,
+            prim_count: ws.leaf_prims.len() - prim_start,
+            link_start,
+            link_count: links.len() - link_start,
+        });
+    };
+    pool.run_tasks(tasks, |ctx, task| match task.kind {
+        TaskKind::Regions => loop {
+            let j = next_region.fetch_add(1, Ordering::Relaxed);
+            if j as usize >= regions {
+                break;
+            }
+            run(
+                ctx,
+                Task {
+                    id: j,
+                    kind: TaskKind::Region(j),
+                },
+            );
+        },
+        _ => run(ctx, task),
+    });
+    if let Some(e) = error.into_inner() {
+        return Err(e);
+    }
+    merge(state, next_id.into_inner() as usize, scene, n, out)
+}
+
+/// Pre-order top levels over regions `a..b`: inner nodes at the clustering
+/// planes, each region linked in as a block.
+fn top_tree(
+    c: &Clusters,
+    a: usize,
+    b: usize,
+    depth: usize,
+    nodes: &mut Vec<Node>,
+    links: &mut Vec<Link>,
+    region_depth: &mut [usize],
+) {
+    if b - a == 1 {
+        // A lone region with no top node above it (one region in all).
+        links.push(Link {
+            at: LinkPoint {
+                parent: 0,
+                node_at: nodes.len() as u32,
+                prim_at: 0,
+            },
+            right: false,
+            rootless: true,
+            child: a as u32,
+        });
+        region_depth[a] = depth;
+        return;
+    }
+    let m = (a + b).div_ceil(2);
+    let me = nodes.len();
+    nodes.push(Node::inner(c.axis, c.planes[m - 1], 0));
+    // Left side: a region block right after this node, or more top nodes.
+    if m - a == 1 {
+        links.push(Link {
+            at: LinkPoint {
+                parent: me as u32,
+                node_at: nodes.len() as u32,
+                prim_at: 0,
+            },
+            right: false,
+            rootless: false,
+            child: a as u32,
+        });
+        region_depth[a] = depth + 1;
+    } else {
+        top_tree(c, a, m, depth + 1, nodes, links, region_depth);
+    }
+    let right_at = nodes.len() as u32;
+    nodes[me] = Node::inner(c.axis, c.planes[m - 1], right_at);
+    if b - m == 1 {
+        links.push(Link {
+            at: LinkPoint {
+                parent: me as u32,
+                node_at: right_at,
+                prim_at: 0,
+            },
+            right: true,
+            rootless: false,
+            child: m as u32,
+        });
+        region_depth[m] = depth + 1;
+    } else {
+        // The right top node is the next local node: an ordinary right child.
+        top_tree(c, m, b, depth + 1, nodes, links, region_depth);
+    }
+}
+
+/// Lay every block out in sequential pre-order into `out`.
+fn merge(
+    state: &mut ParallelState,
+    task_count: usize,
+    scene: Aabb,
+    n: usize,
+    out: &mut NodeTree,
+) -> Result<(), Error> {
+    let ParallelState {
+        workers,
+        placed,
+        top_nodes,
+        top_links,
+        pending,
+        shifts,
+        ..
+    } = state;
+    // Find each task's block.
+    placed.clear();
+    placed.resize(
+        task_count,
+        Placed {
+            block: u32::MAX,
+            ..Placed::default()
+        },
+    );
+    for (w, ws) in workers.iter_mut().enumerate() {
+        for (b, block) in ws.get_mut().blocks.iter().enumerate() {
+            placed[block.id as usize] = Placed {
+                worker: w as u32,
+                block: b as u32,
+                total_nodes: usize::MAX,
+                total_prims: 0,
+            };
+        }
+    }
+    // Subtree sizes, children before parents: a spawned task's id is larger
+    // than its parent's.
+    for id in (0..task_count).rev() {
+        let p = placed[id];
+        if p.block == u32::MAX {
+            // An id burnt by an offer the full task pool refused.
+            continue;
+        }
+        let w = workers[p.worker as usize].get_mut();
+        let block = w.blocks[p.block as usize];
+        let (mut nodes, mut prims) = (block.node_count, block.prim_count);
+        for l in &w.links[block.link_start..block.link_start + block.link_count] {
+            let c = placed[l.child as usize];
+            debug_assert!(
+                c.total_nodes != usize::MAX,
+                "child block sized before its parent"
+            );
+            nodes += c.total_nodes;
+            prims += c.total_prims;
+        }
+        placed[id].total_nodes = nodes;
+        placed[id].total_prims = prims;
+    }
+    let total_nodes = top_nodes.len()
+        + top_links
+            .iter()
+            .map(|l| placed[l.child as usize].total_nodes)
+            .sum::<usize>();
+    let total_prims: usize = top_links
+        .iter()
+        .map(|l| placed[l.child as usize].total_prims)
+        .sum();
+    if total_nodes > MAX_NODE_FIELD as usize || total_prims > u32::MAX as usize {
+        return Err(Error::ResourceLimit {
+            what: "tree nodes",
+            limit: MAX_NODE_FIELD as u64,
+            requested: total_nodes as u64,
+        });
+    }
+    out.nodes.clear();
+    out.nodes.resize(total_nodes, Node::default());
+    out.prim_indices.clear();
+    out.prim_indices.resize(total_prims, 0);
+    out.bounds = scene;
+    out.prim_count = n;
+    // The top block, then every block waiting to be placed.
+    pending.clear();
+    place_block(
+        |i| top_nodes[i],
+        |_| 0,
+        top_nodes.len(),
+        0,
+        top_links,
+        (0, 0),
+        placed,
+        shifts,
+        pending,
+        out,
+    );
+    while let Some((id, node_base, prim_base)) = pending.pop() {
+        let p = placed[id as usize];
+        let w = workers[p.worker as usize].get_mut();
+        let block = w.blocks[p.block as usize];
+        let links = &w.links[block.link_start..block.link_start + block.link_count];
+        let ws = &w.ws;
+        place_block(
+            |i| *ws.nodes.get(block.node_start + i),
+            |i| *ws.leaf_prims.get(block.prim_start + i),
+            block.node_count,
+            block.prim_count,
+            links,
+            (node_base, prim_base),
+            placed,
+            shifts,
+            pending,
+            out,
+        );
+    }
+    Ok(())
+}
+
+/// Write one block's nodes and leaf references at `base` (first node, first
+/// reference), each shifted past the linked subtrees inserted before it, and
+/// queue its linked blocks at their own bases.
+#[allow(clippy::too_many_arguments)]
+fn place_block(
+    node: impl Fn(usize) -> Node,
+    prim: impl Fn(usize) -> u32,
+    node_count: usize,
+    prim_count: usize,
+    links: &[Link],
+    base: (usize, usize),
+    placed: &[Placed],
+    shifts: &mut Vec<(usize, usize)>,
+    pending: &mut Vec<(u32, usize, usize)>,
+    out: &mut NodeTree,
+) {
+    let (node_base, prim_base) = base;
+    // shifts[k]: nodes and references of links 0..k (inserted before link k).
+    shifts.clear();
+    let (mut sn, mut sp) = (0usize, 0usize);
+    for l in links {
+        shifts.push((sn, sp));
+        let c = placed[l.child as usize];
+        sn += c.total_nodes;
+        sp += c.total_prims;
+    }
+    shifts.push((sn, sp));
+    let node_shift = |i: usize| shifts[links.partition_point(|l| l.at.node_at as usize <= i)].0;
+    // Own nodes, in order, with their references rewritten.
+    let (mut k, mut shift) = (0usize, 0usize);
+    for i in 0..node_count {
+        while k < links.len() && links[k].at.node_at as usize <= i {
+            k += 1;
+            shift = shifts[k].0;
+        }
+        let mut n = node(i);
+        if n.is_leaf() {
+            // Shifted by the links before this leaf in pre-order (by node
+            // position, so an empty leaf lands where a sequential build puts it).
+            let off = n.prim_offset() as usize;
+            n.set_prim_offset((prim_base + off + shifts[k].1) as u32);
+        } else {
+            let r = n.right_child() as usize;
+            n.set_right_child((node_base + r + node_shift(r)) as u32);
+        }
+        out.nodes[node_base + i + shift] = n;
+    }
+    let (mut k, mut shift) = (0usize, 0usize);
+    for i in 0..prim_count {
+        while k < links.len() && links[k].at.prim_at as usize <= i {
+            k += 1;
+            shift = shifts[k].1;
+        }
+        out.prim_indices[prim_base + i + shift] = prim(i);
+    }
+    // Linked blocks: each right where its subtree belongs in pre-order.
+    for (k, l) in links.iter().enumerate() {
+        let child_nodes = node_base + l.at.node_at as usize + shifts[k].0;
+        let child_prims = prim_base + l.at.prim_at as usize + shifts[k].1;
+        if l.right && !l.rootless {
+            let parent = l.at.parent as usize;
+            let parent = node_base + parent + node_shift(parent);
+            out.nodes[parent].set_right_child(child_nodes as u32);
+        }
+        pending.push((l.child, child_nodes, child_prims));
+    }
+}
