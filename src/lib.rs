@@ -16,7 +16,7 @@
 //! tree.validate(&mesh)?;
 //! # Ok::<(), kdray::Error>(())
 //! ```
-#![forbid(unsafe_code)]
+#![deny(unsafe_code)]
 
 pub mod build;
 mod error;
@@ -26,6 +26,8 @@ pub mod kdtree;
 pub mod render;
 #[cfg(feature = "obj")]
 pub mod scene;
+#[cfg(feature = "proptest")]
+pub mod testing;
 
 pub use error::{Error, Result};
 pub use geometry::{Aabb, Hit, Mesh, Ray};

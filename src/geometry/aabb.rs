@@ -182,6 +182,34 @@ impl Aabb {
             None
         }
     }
+
+    /// Like [`Aabb::ray_interval`] but without the final `t0 <= t1` check:
+    /// the slab bounds as computed, for callers that widen them by a
+    /// tolerance first (a ray through an edge of a flat box can get
+    /// `t0 > t1` by one rounding). `None` only when a zero direction
+    /// component leaves the line outside a slab, or for NaN input.
+    #[inline]
+    pub fn ray_slabs(&self, origin: Vec3, inv_dir: Vec3) -> Option<(f32, f32)> {
+        let mut t0 = f32::NEG_INFINITY;
+        let mut t1 = f32::INFINITY;
+        for a in 0..3 {
+            let (o, inv) = (origin[a], inv_dir[a]);
+            if inv.is_infinite() {
+                if !(o >= self.min[a] && o <= self.max[a]) {
+                    return None;
+                }
+                continue;
+            }
+            let ta = (self.min[a] - o) * inv;
+            let tb = (self.max[a] - o) * inv;
+            if ta.is_nan() || tb.is_nan() {
+                return None;
+            }
+            t0 = t0.max(ta.min(tb));
+            t1 = t1.min(ta.max(tb));
+        }
+        Some((t0, t1))
+    }
 }
 
 #[cfg(test)]

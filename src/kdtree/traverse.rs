@@ -50,7 +50,7 @@ impl NodeTree {
             return None;
         }
         let inv = ray.dir.recip();
-        let (t0, t1) = self.bounds.ray_interval(ray.origin, inv)?;
+        let (t0, t1) = self.bounds.ray_slabs(ray.origin, inv)?;
         let tol = TOL_REL * t0.abs().max(t1.abs());
         let (t0, t1) = ((t0 - tol).max(ray.t_min), (t1 + tol).min(ray.t_max));
         if !(t0 <= t1) {
