@@ -48,6 +48,12 @@ pub fn same_hit(a: Option<Hit>, b: Option<Hit>) -> bool {
 /// Check `tree` against the brute-force loop on every ray (closest hit and
 /// any hit); panics with the first disagreement and the count.
 pub fn assert_matches_brute_force(what: &str, mesh: &Mesh, tree: &KdTree, rays: &[Ray]) {
+    assert_all_match_brute_force(what, mesh, &[tree], rays);
+}
+
+/// [`assert_matches_brute_force`] for several trees of one mesh, with one
+/// brute-force answer per ray.
+pub fn assert_all_match_brute_force(what: &str, mesh: &Mesh, trees: &[&KdTree], rays: &[Ray]) {
     let reference = BruteForce::new(mesh);
     let pool = WorkerPool::new(0).unwrap();
     let bad = AtomicUsize::new(0);
@@ -55,14 +61,16 @@ pub fn assert_matches_brute_force(what: &str, mesh: &Mesh, tree: &KdTree, rays: 
     pool.for_each_slice(rays.len(), |_, range| {
         for ray in &rays[range] {
             let want = reference.intersect(ray);
-            let got = tree.intersect(ray);
             let occ_want = want.is_some();
-            let occ_got = tree.occluded(ray);
-            if !same_hit(want, got) || occ_want != occ_got {
-                bad.fetch_add(1, Ordering::Relaxed);
-                first.lock().get_or_insert_with(|| {
-                    format!("ray {ray:?}: brute force {want:?} (occluded {occ_want}), tree {got:?} (occluded {occ_got})")
-                });
+            for (k, tree) in trees.iter().enumerate() {
+                let got = tree.intersect(ray);
+                let occ_got = tree.occluded(ray);
+                if !same_hit(want, got) || occ_want != occ_got {
+                    bad.fetch_add(1, Ordering::Relaxed);
+                    first.lock().get_or_insert_with(|| {
+                        format!("tree {k}, ray {ray:?}: brute force {want:?} (occluded {occ_want}), tree {got:?} (occluded {occ_got})")
+                    });
+                }
             }
         }
     });
