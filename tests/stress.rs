@@ -188,3 +188,35 @@ fn one_tree_many_threads() {
         assert_eq!(h.join().unwrap(), serial);
     }
 }
+
+#[test]
+fn memory_budget_stops_a_build_with_an_error() {
+    let mesh = generate::random_soup(30_000, 12);
+    for threads in [1, 2] {
+        let mut config = BuildConfig::default()
+            .with_threads(threads)
+            .with_memory_budget(Some(2_000_000));
+        config.serial_threshold = 0;
+        let b = Builder::new(config);
+        let e = b.build(&mesh).unwrap_err();
+        assert!(matches!(e, kdray::Error::ResourceLimit { .. }), "{e}");
+        assert!(e.to_string().contains("limit"), "{e}");
+        // A generous budget builds the same tree as none.
+        let roomy = BuildConfig::default()
+            .with_threads(threads)
+            .with_memory_budget(Some(1 << 30));
+        let free = BuildConfig::default().with_threads(threads);
+        assert!(
+            Builder::new(roomy).build(&mesh).unwrap() == Builder::new(free).build(&mesh).unwrap()
+        );
+    }
+}
+
+#[test]
+fn kdtree_and_builder_are_send_and_sync() {
+    fn send_sync<T: Send + Sync>() {}
+    send_sync::<kdray::KdTree>();
+    send_sync::<kdray::Mesh>();
+    send_sync::<Builder>();
+    send_sync::<kdray::runtime::WorkerPool>();
+}

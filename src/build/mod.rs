@@ -16,6 +16,7 @@ mod cluster;
 mod config;
 pub mod exact;
 pub mod exact_builder;
+mod memory;
 mod parallel;
 pub use exact_builder::build_exact;
 pub mod prims;
@@ -32,6 +33,7 @@ use parking_lot::Mutex;
 use crate::geometry::{Aabb, Mesh};
 use crate::kdtree::{KdTree, NodeTree};
 use crate::Error;
+use memory::{Charged, MemoryMeter};
 use prims::PrimBoxes;
 use split::Params;
 use subtree::{NoSpawn, Subtree, Workspace, LEFT};
@@ -92,6 +94,45 @@ impl Builder {
         Ok(state.pool(&self.config)?.cloned())
     }
 
+    /// Build a node tree over any primitives: the paper's "kd-trees as
+    /// primitives" (a top-level tree over object trees) or a user's own
+    /// spheres or boxes. Trace it with [`NodeTree::intersect_with`].
+    pub fn build_prims<P: Primitives + ?Sized>(&self, prims: &P) -> Result<NodeTree, Error> {
+        let mut tree = NodeTree::empty();
+        self.rebuild_prims(prims, &mut tree)?;
+        Ok(tree)
+    }
+
+    /// [`Builder::build_prims`] into an existing tree, reusing its memory.
+    /// Every box must be finite or empty (an empty box is never referenced).
+    pub fn rebuild_prims<P: Primitives + ?Sized>(
+        &self,
+        prims: &P,
+        tree: &mut NodeTree,
+    ) -> Result<(), Error> {
+        self.config.validate()?;
+        let n = prims.len();
+        if n > crate::geometry::MAX_TRIANGLES {
+            return Err(Error::Geometry(format!(
+                "{n} primitives, more than {}",
+                crate::geometry::MAX_TRIANGLES
+            )));
+        }
+        if let Some(i) = (0..n).find(|&i| {
+            let b = prims.bounds(i);
+            !b.is_empty() && !b.is_finite()
+        }) {
+            return Err(Error::Geometry(format!(
+                "primitive {i} has a non-finite box {:?}",
+                prims.bounds(i)
+            )));
+        }
+        let mut state = self.state.lock();
+        let state = &mut *state;
+        let bounds = |i: usize| prims.bounds(i);
+        self.build_locked(state, n, &bounds, tree)
+    }
+
     /// Build a tree over the triangles of `mesh`.
     pub fn build(&self, mesh: &Mesh) -> Result<KdTree, Error> {
         let mut tree = KdTree::empty();
@@ -107,30 +148,106 @@ impl Builder {
         let mut state = self.state.lock();
         let state = &mut *state;
         let n = mesh.len();
-        let pool = state.pool(&self.config)?.cloned();
-        match pool {
+        match self.parallel_pool(state, n)? {
+            Some(pool) => parallel::parallel_triangles(&pool, mesh, &mut tree.triangles),
+            None => {
+                tree.triangles.clear();
+                tree.triangles.extend((0..n).map(|i| mesh.triangle(i)));
+            }
+        }
+        self.build_locked(state, n, &|i| mesh.triangle_bounds(i), &mut tree.topo)
+    }
+
+    /// The pool to build `n` primitives on, or `None` to build on the
+    /// caller alone (one thread, or fewer primitives than the threshold).
+    fn parallel_pool(&self, state: &mut State, n: usize) -> Result<Option<Arc<WorkerPool>>, Error> {
+        let pool = state.pool(&self.config)?;
+        Ok(pool
+            .filter(|p| p.threads() > 1 && n >= self.config.serial_threshold.max(1))
+            .cloned())
+    }
+
+    /// The build proper, with the state locked.
+    fn build_locked(
+        &self,
+        state: &mut State,
+        n: usize,
+        bounds: &(dyn Fn(usize) -> Aabb + Sync),
+        out: &mut NodeTree,
+    ) -> Result<(), Error> {
+        // The input's boxes (24 bytes a primitive) are the first charge.
+        let meter = MemoryMeter::new(self.config.memory_budget);
+        meter.charge(n.saturating_mul(24))?;
+        let result = self.build_metered(state, n, bounds, &meter, out);
+        if result.is_err() {
+            // Never leave a half-built tree behind.
+            *out = NodeTree::empty();
+        }
+        result
+    }
+
+    fn build_metered(
+        &self,
+        state: &mut State,
+        n: usize,
+        bounds: &(dyn Fn(usize) -> Aabb + Sync),
+        meter: &MemoryMeter,
+        out: &mut NodeTree,
+    ) -> Result<(), Error> {
+        match self.parallel_pool(state, n)? {
             // Every stage on the workers: bounds, clustering, subtrees, merge.
-            Some(pool) if n >= self.config.serial_threshold.max(1) && pool.threads() > 1 => {
-                let scene =
-                    parallel::parallel_bounds(&pool, mesh, &mut state.boxes, &mut tree.triangles);
+            Some(pool) => {
+                let scene = parallel::parallel_bounds(&pool, n, bounds, &mut state.boxes);
                 parallel::build_parallel(
                     &pool,
                     &self.config,
                     &state.boxes,
                     scene,
                     &mut state.parallel,
-                    &mut tree.topo,
+                    meter,
+                    out,
                 )
             }
             // Small or single-threaded: one worker, no hand-off.
-            _ => {
-                let scene = state.boxes.fill(n, |i| mesh.triangle_bounds(i));
-                tree.triangles.clear();
-                tree.triangles.extend((0..n).map(|i| mesh.triangle(i)));
+            None => {
+                let scene = state.boxes.fill(n, bounds);
                 let ws = state.workspace.get_or_insert_with(Default::default);
-                build_node_tree(&self.config, &state.boxes, scene, ws, &mut tree.topo)
+                build_node_tree(&self.config, &state.boxes, scene, ws, meter, out)
             }
         }
+    }
+}
+
+/// A set of primitives the builder can build over: a count and a box for
+/// each. Meshes are one; object trees with transforms (instances) and a
+/// user's own spheres or boxes are others.
+pub trait Primitives: Sync {
+    /// How many primitives there are.
+    fn len(&self) -> usize;
+    /// True when there is none.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// The box of primitive `i` (finite, or empty for a primitive that can
+    /// never be hit).
+    fn bounds(&self, i: usize) -> Aabb;
+}
+
+impl Primitives for Mesh {
+    fn len(&self) -> usize {
+        Mesh::len(self)
+    }
+    fn bounds(&self, i: usize) -> Aabb {
+        self.triangle_bounds(i)
+    }
+}
+
+impl Primitives for [Aabb] {
+    fn len(&self) -> usize {
+        <[Aabb]>::len(self)
+    }
+    fn bounds(&self, i: usize) -> Aabb {
+        self[i]
     }
 }
 
@@ -158,6 +275,7 @@ fn build_node_tree(
     boxes: &PrimBoxes,
     scene: Aabb,
     ws: &mut Workspace,
+    meter: &MemoryMeter,
     out: &mut NodeTree,
 ) -> Result<(), Error> {
     let n = boxes.len();
@@ -172,6 +290,7 @@ fn build_node_tree(
     }
     let params = Params::new(config, n);
     ws.reset(params.bins);
+    let ws_bytes = ws.capacity_bytes();
     let root = ws.stacks[LEFT].alloc(n);
     for (i, slot) in ws.stacks[LEFT].get_mut(root).iter_mut().enumerate() {
         *slot = i as u32;
@@ -183,9 +302,11 @@ fn build_node_tree(
         spawn: NoSpawn,
         node_base: 0,
         prim_base: 0,
+        memory: Charged::new(meter, ws_bytes)?,
     };
     sub.build(scene, scene, LEFT, root, 0, 1)?;
     ws.stacks[LEFT].release(root);
+    meter.charge(ws.nodes.len() * 8 + ws.leaf_prims.len() * 4)?;
     out.nodes.extend(ws.nodes.iter().copied());
     out.prim_indices.extend(ws.leaf_prims.iter().copied());
     Ok(())

@@ -19,6 +19,7 @@ use kdray_runtime::{TaskContext, TaskPool, WorkerPool};
 use parking_lot::Mutex;
 
 use super::cluster::{bin_slice, choose_planes, Clusters};
+use super::memory::{Charged, MemoryMeter};
 use super::prims::PrimBoxes;
 use super::split::Params;
 use super::subtree::{Child, LinkPoint, Spawn, Subtree, Workspace, LEFT};
@@ -201,18 +202,15 @@ impl ParallelState {
     }
 }
 
-/// Fill `boxes` and the tree's triangle copy from `mesh` in parallel;
-/// returns the scene box.
+/// Fill `boxes` from `bounds(i)` for `n` primitives in parallel, workers
+/// taking chunks in turn; returns the scene box.
 pub(crate) fn parallel_bounds(
     pool: &WorkerPool,
-    mesh: &Mesh,
+    n: usize,
+    bounds: &(dyn Fn(usize) -> Aabb + Sync),
     boxes: &mut PrimBoxes,
-    triangles: &mut Vec<[glam::Vec3; 3]>,
 ) -> Aabb {
-    let n = mesh.len();
     boxes.resize(n);
-    triangles.resize(n, [glam::Vec3::ZERO; 3]);
-    const CHUNK: usize = 8192;
     let [x0, y0, z0] = &mut boxes.min;
     let [x1, y1, z1] = &mut boxes.max;
     let chunks = x0
@@ -222,23 +220,15 @@ pub(crate) fn parallel_bounds(
         .zip(x1.chunks_mut(CHUNK))
         .zip(y1.chunks_mut(CHUNK))
         .zip(z1.chunks_mut(CHUNK))
-        .zip(triangles.chunks_mut(CHUNK))
         .enumerate();
     let chunks = Mutex::new(chunks);
     let scene = Mutex::new(Aabb::EMPTY);
     pool.broadcast(|_| {
         let mut local = Aabb::EMPTY;
         // Take chunks until none is left: each is written by one worker.
-        loop {
-            let next = chunks.lock().next();
-            let Some((c, ((((((x0, y0), z0), x1), y1), z1), tris))) = next else {
-                break;
-            };
+        while let Some((c, (((((x0, y0), z0), x1), y1), z1))) = chunks.lock().next() {
             for k in 0..x0.len() {
-                let i = c * CHUNK + k;
-                let t = mesh.triangle(i);
-                let b = mesh.triangle_bounds(i);
-                tris[k] = t;
+                let b = bounds(c * CHUNK + k);
                 (x0[k], y0[k], z0[k]) = (b.min.x, b.min.y, b.min.z);
                 (x1[k], y1[k], z1[k]) = (b.max.x, b.max.y, b.max.z);
                 local = local.union(b);
@@ -250,6 +240,22 @@ pub(crate) fn parallel_bounds(
     scene.into_inner()
 }
 
+/// Copy the mesh's triangles into `out` in parallel.
+pub(crate) fn parallel_triangles(pool: &WorkerPool, mesh: &Mesh, out: &mut Vec<[glam::Vec3; 3]>) {
+    out.resize(mesh.len(), [glam::Vec3::ZERO; 3]);
+    let chunks = Mutex::new(out.chunks_mut(CHUNK).enumerate());
+    pool.broadcast(|_| {
+        while let Some((c, tris)) = chunks.lock().next() {
+            for (k, t) in tris.iter_mut().enumerate() {
+                *t = mesh.triangle(c * CHUNK + k);
+            }
+        }
+    });
+}
+
+/// Primitives per chunk of the parallel passes.
+const CHUNK: usize = 8192;
+
 /// Build the node tree over `boxes` (scene box `scene`) with the pool's
 /// workers into `out`.
 pub(crate) fn build_parallel(
@@ -258,6 +264,7 @@ pub(crate) fn build_parallel(
     boxes: &PrimBoxes,
     scene: Aabb,
     state: &mut ParallelState,
+    meter: &MemoryMeter,
     out: &mut NodeTree,
 ) -> Result<(), Error> {
     let n = boxes.len();
@@ -293,6 +300,8 @@ pub(crate) fn build_parallel(
         &mut state.clusters,
     );
     let regions = state.clusters.regions();
+    let held: usize = workers.iter().map(|w| w.lock().ws.capacity_bytes()).sum();
+    meter.charge(held)?;
 
     // The top levels: one inner node per clustering plane, regions linked in.
     state.top_nodes.clear();
@@ -374,6 +383,7 @@ pub(crate) fn build_parallel(
                 )
             }
         };
+        let ws_bytes = ws.capacity_bytes();
         let mut sub = Subtree {
             params: &params,
             boxes,
@@ -388,6 +398,7 @@ pub(crate) fn build_parallel(
             },
             node_base: node_start,
             prim_base: prim_start,
+            memory: Charged::resume(meter, ws_bytes),
         };
         let result = sub.build(cell, geom, LEFT, span, depth, heap);
         ws.stacks[LEFT].release(span);
@@ -424,7 +435,7 @@ pub(crate) fn build_parallel(
     if let Some(e) = error.into_inner() {
         return Err(e);
     }
-    merge(state, next_id.into_inner() as usize, scene, n, out)
+    merge(state, next_id.into_inner() as usize, scene, meter, n, out)
 }
 
 /// Pre-order top levels over regions `a..b`: inner nodes at the clustering
@@ -497,6 +508,7 @@ fn merge(
     state: &mut ParallelState,
     task_count: usize,
     scene: Aabb,
+    meter: &MemoryMeter,
     n: usize,
     out: &mut NodeTree,
 ) -> Result<(), Error> {
@@ -567,6 +579,7 @@ fn merge(
             requested: total_nodes as u64,
         });
     }
+    meter.charge(total_nodes * 8 + total_prims * 4)?;
     out.nodes.clear();
     out.nodes.resize(total_nodes, Node::default());
     out.prim_indices.clear();

@@ -11,6 +11,7 @@ use kdray_runtime::{ChunkPool, ChunkStack, Span};
 
 use super::binning::find_split_binned;
 use super::exact::{find_split_exact, ExactScratch};
+use super::memory::Charged;
 use super::prims::PrimBoxes;
 use super::split::{split_prims, Params, Split};
 use crate::geometry::Aabb;
@@ -133,7 +134,12 @@ pub struct Subtree<'a, S: Spawn> {
     pub node_base: usize,
     /// First leaf reference of this subtree in `ws.leaf_prims`.
     pub prim_base: usize,
+    /// The memory budget, charged as the workspace grows.
+    pub memory: Charged<'a>,
 }
+
+/// How many nodes between two checks of the memory budget.
+const MEMORY_CHECK_NODES: usize = 4096;
 
 impl<S: Spawn> Subtree<'_, S> {
     /// Build the subtree of `cell` over the list `span` of stack `stack`;
@@ -244,6 +250,9 @@ impl<S: Spawn> Subtree<'_, S> {
                 limit: MAX_NODE_FIELD as u64,
                 requested: local as u64 + 1,
             });
+        }
+        if local % MEMORY_CHECK_NODES == 0 {
+            self.memory.update(self.ws.capacity_bytes())?;
         }
         self.ws.nodes.push(node);
         Ok(local)

@@ -7,6 +7,6 @@ mod ray;
 mod triangle;
 
 pub use aabb::Aabb;
-pub use mesh::Mesh;
+pub use mesh::{Mesh, MAX_TRIANGLES};
 pub use ray::{Hit, Ray};
 pub use triangle::{intersect_triangle, RayShear, TriangleHit};
