@@ -39,26 +39,35 @@ pub fn find_split_binned(
     counts.fill(0);
     let n = prims.len();
     let stride = if params.skipping { skip_stride(n) } else { 1 };
-    // Scale from geometry coordinates to bin indices, per axis.
+    // Bin index of a coordinate x on axis a: (x - geom.min) * scale, clamped.
+    // Clamping does the clipping to the cell: a box reaching past the
+    // geometry box (and so past the cell) lands in the first or last bin.
     let mut scale = [0.0f32; 3];
     for (a, s) in scale.iter_mut().enumerate() {
         let e = geom.max[a] - geom.min[a];
         *s = if e > 0.0 { bins as f32 / e } else { 0.0 };
     }
     let top = (bins - 1) as f32;
+    let (min_counts, max_counts) = counts.split_at_mut(3 * bins);
+    let (min_x, rest) = min_counts.split_at_mut(bins);
+    let (min_y, min_z) = rest.split_at_mut(bins);
+    let (max_x, rest) = max_counts.split_at_mut(bins);
+    let (max_y, max_z) = rest.split_at_mut(bins);
+    let (gx, gy, gz) = (geom.min.x, geom.min.y, geom.min.z);
+    let [bx0, by0, bz0] = &boxes.min;
+    let [bx1, by1, bz1] = &boxes.max;
+    let bin = |x: f32, origin: f32, scale: f32| ((x - origin) * scale).clamp(0.0, top) as usize;
     // Bin the primitives of this node on all three axes.
     let mut binned = 0usize;
     for &p in prims.iter().step_by(stride) {
         let p = p as usize;
         binned += 1;
-        for a in 0..3 {
-            let lo = boxes.min[a][p].max(cell.min[a]);
-            let hi = boxes.max[a][p].min(cell.max[a]);
-            let bl = ((lo - geom.min[a]) * scale[a]).clamp(0.0, top) as usize;
-            let bh = ((hi - geom.min[a]) * scale[a]).clamp(0.0, top) as usize;
-            counts[a * 2 * bins + bl] += 1;
-            counts[a * 2 * bins + bins + bh] += 1;
-        }
+        min_x[bin(bx0[p], gx, scale[0])] += 1;
+        min_y[bin(by0[p], gy, scale[1])] += 1;
+        min_z[bin(bz0[p], gz, scale[2])] += 1;
+        max_x[bin(bx1[p], gx, scale[0])] += 1;
+        max_y[bin(by1[p], gy, scale[1])] += 1;
+        max_z[bin(bz1[p], gz, scale[2])] += 1;
     }
     let weight = n as f32 / binned.max(1) as f32;
     let inv_area = 1.0 / cell.surface_area();
@@ -76,8 +85,11 @@ pub fn find_split_binned(
             continue;
         }
         // SAH at the inner bin boundaries: prefix of min-bins, suffix of max-bins.
-        let min_bins = &counts[a * 2 * bins..a * 2 * bins + bins];
-        let max_bins = &counts[a * 2 * bins + bins..a * 2 * bins + 2 * bins];
+        let (min_bins, max_bins): (&[u32], &[u32]) = match a {
+            0 => (min_x, max_x),
+            1 => (min_y, max_y),
+            _ => (min_z, max_z),
+        };
         let mut right: u32 = max_bins.iter().sum();
         let mut left: u32 = 0;
         let step = (hi_edge - lo_edge) / bins as f32;

@@ -9,9 +9,31 @@ use crate::geometry::Aabb;
 /// Scratch arrays of the sweep, kept between nodes.
 #[derive(Debug, Default, Clone)]
 pub struct ExactScratch {
-    lows: Vec<f32>,
-    highs: Vec<f32>,
-    planar: Vec<f32>,
+    lows: Vec<u32>,
+    highs: Vec<u32>,
+    planar: Vec<u32>,
+}
+
+/// A `u32` whose order is the order of the float (for non-NaN values, with
+/// -0 taken as +0), so the sweep sorts integers.
+#[inline]
+fn order_key(f: f32) -> u32 {
+    let b = (f + 0.0).to_bits();
+    if b >> 31 == 1 {
+        !b
+    } else {
+        b | 1 << 31
+    }
+}
+
+/// The float of an [`order_key`].
+#[inline]
+fn from_order_key(k: u32) -> f32 {
+    if k >> 31 == 1 {
+        f32::from_bits(k & !(1 << 31))
+    } else {
+        f32::from_bits(!k)
+    }
 }
 
 impl ExactScratch {
@@ -42,15 +64,15 @@ pub fn find_split_exact(
         for &p in prims {
             let lo = boxes.min[a][p as usize].max(cmin);
             let hi = boxes.max[a][p as usize].min(cmax);
-            scratch.lows.push(lo);
-            scratch.highs.push(hi);
+            scratch.lows.push(order_key(lo));
+            scratch.highs.push(order_key(hi));
             if lo == hi {
-                scratch.planar.push(lo);
+                scratch.planar.push(order_key(lo));
             }
         }
-        scratch.lows.sort_unstable_by(f32::total_cmp);
-        scratch.highs.sort_unstable_by(f32::total_cmp);
-        scratch.planar.sort_unstable_by(f32::total_cmp);
+        scratch.lows.sort_unstable();
+        scratch.highs.sort_unstable();
+        scratch.planar.sort_unstable();
         let (lows, highs, planar) = (&scratch.lows, &scratch.highs, &scratch.planar);
         // Sweep the candidates in increasing order: every low and high.
         let (mut il, mut ih, mut ip) = (0usize, 0usize, 0usize);
@@ -79,7 +101,14 @@ pub fn find_split_exact(
             }
             let left = below + in_plane;
             let right = n - ih;
-            best.keep_better(params.candidate(cell, inv_area, a, pos, left as f32, right as f32));
+            best.keep_better(params.candidate(
+                cell,
+                inv_area,
+                a,
+                from_order_key(pos),
+                left as f32,
+                right as f32,
+            ));
             // Step past every low equal to pos.
             while il < n && lows[il] <= pos {
                 il += 1;

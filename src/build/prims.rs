@@ -52,7 +52,7 @@ impl PrimBoxes {
     }
 
     /// Fill the boxes from a bounds function, serially; returns the union.
-    pub fn fill(&mut self, n: usize, bounds: impl Fn(usize) -> Aabb) -> Aabb {
+    pub fn fill(&mut self, n: usize, mut bounds: impl FnMut(usize) -> Aabb) -> Aabb {
         self.resize(n);
         let mut scene = Aabb::EMPTY;
         for i in 0..n {

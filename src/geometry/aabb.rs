@@ -171,6 +171,9 @@ impl Aabb {
             }
             let ta = (self.min[a] - o) * inv;
             let tb = (self.max[a] - o) * inv;
+            if ta.is_nan() || tb.is_nan() {
+                return None;
+            }
             let (near, far) = if ta <= tb { (ta, tb) } else { (tb, ta) };
             t0 = t0.max(near);
             t1 = t1.min(far);

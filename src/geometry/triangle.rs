@@ -176,7 +176,8 @@ mod tests {
         // Two triangles sharing the diagonal of the unit square.
         let t1 = [Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0)];
         let t2 = [Vec3::ZERO, Vec3::new(1.0, 1.0, 0.0), Vec3::Y];
-        for i in 0..=100 {
+        for i in 1..100 {
+            // Interior points of the diagonal (its ends are the square's corners).
             let s = i as f32 / 100.0;
             let o = Vec3::new(s, s, 3.0) + Vec3::new(0.1, -0.2, 0.0);
             let d = Vec3::new(s, s, 0.0) - o;
