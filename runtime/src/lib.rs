@@ -56,6 +56,7 @@
 //! ```
 
 mod arena;
+mod counting;
 mod error;
 mod latch;
 mod pool;
@@ -64,6 +65,7 @@ mod sleep;
 mod tasks;
 
 pub use arena::{ChunkPool, ChunkStack, Span};
+pub use counting::CountingAllocator;
 pub use error::Error;
 pub use pool::WorkerPool;
 pub use tasks::{TaskContext, TaskPool};

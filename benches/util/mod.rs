@@ -1,0 +1,86 @@
+//! Timing helpers shared by the benches: medians of repeated runs, the
+//! protocol's meshes, and a check against brute force before any timing.
+#![allow(dead_code)]
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use kdray::kdtree::BruteForce;
+use kdray::{generate, KdTree, Mesh};
+
+/// Median wall-clock milliseconds of `runs` calls of `f` after one warm-up.
+pub fn median_ms<T>(runs: usize, mut f: impl FnMut() -> T) -> f64 {
+    black_box(f());
+    let mut times: Vec<f64> = (0..runs.max(1))
+        .map(|_| {
+            let t = Instant::now();
+            black_box(f());
+            t.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    times[times.len() / 2]
+}
+
+/// True when the bench was asked for its quick mode (`-- --quick` or
+/// `KDRAY_BENCH_QUICK=1`).
+pub fn quick() -> bool {
+    std::env::args().any(|a| a == "--quick") || std::env::var_os("KDRAY_BENCH_QUICK").is_some()
+}
+
+/// The shared meshes, by file name, as `(name, mesh)`.
+pub fn shared_meshes() -> Vec<(String, Mesh)> {
+    [
+        "stanford-bunny.obj",
+        "spot/spot.obj",
+        "teapot.obj",
+        "suzanne.obj",
+        "cow.obj",
+        "fandisk.obj",
+        "cheburashka.obj",
+        "alligator.obj",
+    ]
+    .iter()
+    .filter_map(|name| {
+        let path = format!("../shared/data/{name}");
+        match kdray::scene::obj::load_mesh(&path) {
+            Ok(m) => Some((name.trim_end_matches(".obj").to_string(), m)),
+            Err(e) => {
+                eprintln!("skipping {path}: {e}");
+                None
+            }
+        }
+    })
+    .collect()
+}
+
+/// The protocol's subdivided bunny: k = 2 gives `bunny-1M`, k = 3 `bunny-4M`.
+pub fn bunny(k: u32) -> Option<(String, Mesh)> {
+    let base = kdray::scene::obj::load_mesh("../shared/data/stanford-bunny.obj").ok()?;
+    let name = match k {
+        2 => "bunny-1M".to_string(),
+        3 => "bunny-4M".to_string(),
+        _ => format!("bunny-x{k}"),
+    };
+    Some((name, generate::subdivide_midpoint(&base, k)))
+}
+
+/// Check `tree` against brute force on `rays` random rays before timing it;
+/// panics on any mismatch (a fast wrong tree is not worth timing).
+pub fn check(name: &str, mesh: &Mesh, tree: &KdTree, rays: usize) {
+    tree.validate(mesh)
+        .unwrap_or_else(|e| panic!("{name}: invalid tree: {e}"));
+    let bf = BruteForce::new(mesh);
+    for ray in generate::rays_at(mesh.bounds(), rays, 99) {
+        assert_eq!(
+            tree.intersect(&ray),
+            bf.intersect(&ray),
+            "{name}: mismatch on {ray:?}"
+        );
+    }
+}
+
+/// The machine's hardware threads.
+pub fn nproc() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
