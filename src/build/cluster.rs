@@ -95,7 +95,7 @@ pub fn choose_planes(
     out.planes.clear();
     let bins = counts.len() / 2;
     let extent = scene.max[axis] - scene.min[axis];
-    if regions < 2 || !(extent > 0.0) || bins < 2 {
+    if regions < 2 || extent.is_nan() || extent <= 0.0 || bins < 2 {
         return;
     }
     let total: u64 = counts[..bins].iter().map(|&c| c as u64).sum();

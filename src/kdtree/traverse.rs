@@ -53,7 +53,8 @@ impl NodeTree {
         let (t0, t1) = self.bounds.ray_slabs(ray.origin, inv)?;
         let tol = TOL_REL * t0.abs().max(t1.abs());
         let (t0, t1) = ((t0 - tol).max(ray.t_min), (t1 + tol).min(ray.t_max));
-        if !(t0 <= t1) {
+        // (NaN in either fails both comparisons and misses too.)
+        if t0 > t1 || t0.is_nan() || t1.is_nan() {
             return None;
         }
         Some(Prepared {
