@@ -1,4 +1,4 @@
-//! Split clipping ("perfect splits", Wald and Havran 2006, section 4.3): the
+//! Split clipping (the "perfect splits" of Wald and Havran 2006): the
 //! box of the part of a triangle inside a cell, made conservative.
 //!
 //! The triangle is clipped to the cell in `f64` (Sutherland-Hodgman, one
@@ -12,6 +12,7 @@
 
 use glam::{DVec3, Vec3};
 
+use super::events::{next_down, next_up};
 use crate::geometry::Aabb;
 
 /// Relative tolerance of the clipping, as a power of two of the largest
@@ -136,7 +137,7 @@ impl Polygon {
 fn round_down(x: f64) -> f32 {
     let f = x as f32;
     if f as f64 > x {
-        next_toward_neg_inf(f)
+        next_down(f)
     } else {
         f
     }
@@ -147,23 +148,10 @@ fn round_down(x: f64) -> f32 {
 fn round_up(x: f64) -> f32 {
     let f = x as f32;
     if (f as f64) < x {
-        -next_toward_neg_inf(-f)
+        next_up(f)
     } else {
         f
     }
-}
-
-/// The next `f32` below a finite or infinite `f` (not NaN).
-#[inline]
-fn next_toward_neg_inf(f: f32) -> f32 {
-    if f == f32::NEG_INFINITY {
-        return f;
-    }
-    if f == 0.0 {
-        return -f32::from_bits(1);
-    }
-    let bits = f.to_bits();
-    f32::from_bits(if f > 0.0 { bits - 1 } else { bits + 1 })
 }
 
 #[cfg(test)]
@@ -176,10 +164,7 @@ mod tests {
         for x in [0.1f64, -0.1, 1e-30, -1e-30, 3.0, 1e7 + 0.3, -1e7 - 0.3, 0.0] {
             let (d, u) = (round_down(x), round_up(x));
             assert!((d as f64) <= x && x <= (u as f64), "{x}: {d} {u}");
-            assert!(
-                u == d || next_toward_neg_inf(u) == d,
-                "{x}: {d} {u} not adjacent"
-            );
+            assert!(u == d || next_down(u) == d, "{x}: {d} {u} not adjacent");
         }
         assert_eq!(round_down(0.5), 0.5);
         assert_eq!(round_up(0.5), 0.5);

@@ -1,4 +1,4 @@
-//! The events of the sweep (Wald and Havran 2006, section 4): each primitive
+//! The events of the O(N log N) sweep of Wald and Havran (2006): each primitive
 //! of a node has, per axis, a start and an end event at the bounds of its
 //! box clipped to the cell, or one planar event when the box is flat on that
 //! axis. Sorted by position and then kind (end, planar, start), one linear
@@ -109,13 +109,23 @@ impl PlaneSplit {
     };
 }
 
-/// The best plane over every event of a node of `n` primitives within
-/// `cell`: one sweep per axis over its sorted events. At each position `p`
-/// the left count is the primitives whose box starts below `p` and the right
-/// count those whose box ends above it; boxes lying in the plane are tried on
-/// either side, left first. Ties keep the first found (axis x, y, z; lower
-/// positions first), so the result is what a brute-force search in the same
-/// order finds.
+/// The best plane over every position strictly inside `cell`, for a node of
+/// `n` primitives: one sweep per axis over its sorted events. At each
+/// position `p` the left count is the primitives whose box starts below `p`
+/// and the right count those whose box ends above it; boxes lying in the
+/// plane are tried on either side, left first.
+///
+/// Between two events the counts are fixed and the SAH is linear in the
+/// position, so Wald and Havran test only events: each end of such an
+/// interval is matched or beaten (to within an ulp) by the event there. Not so where that event
+/// lies on a face of the cell, since planes on the faces are not allowed;
+/// the best plane of that interval is then the one next to the face (one
+/// ulp inside), and the sweep tests those two planes per axis as well. So a
+/// cell whose geometry lies flat on one of its faces (a CAD part's cut face
+/// on the scene box) can still shave its empty space off.
+///
+/// Ties keep the first found (axis x, y, z; lower positions first), so the
+/// result is what a brute-force search in the same order finds.
 pub fn find_best_plane(
     params: &Params,
     cell: &Aabb,
@@ -124,12 +134,34 @@ pub fn find_best_plane(
 ) -> PlaneSplit {
     let inv_area = 1.0 / cell.surface_area();
     let mut best = PlaneSplit::INVALID;
+    let mut consider = |axis: usize, pos: f32, left: usize, right: usize, planar_left: bool| {
+        let s = params.candidate(cell, inv_area, axis, pos, left as f32, right as f32);
+        if s.cost < best.split.cost {
+            best = PlaneSplit {
+                split: s,
+                planar_left,
+            };
+        }
+    };
     for (axis, ev) in events.iter().enumerate() {
+        // The planes next to the cell's two faces on this axis, in order.
+        let inner = [next_up(cell.min[axis]), next_down(cell.max[axis])];
+        let inner_keys = [order_key(inner[0]), order_key(inner[1])];
+        let mut next_inner = 0;
         let (mut left, mut right) = (0usize, n);
         let mut i = 0;
         while i < ev.len() {
-            // Count the ends, planars and starts at this position.
             let key = ev[i].key();
+            // A plane next to a face that no event lies on: the current counts.
+            while next_inner < 2 && inner_keys[next_inner] <= key {
+                if inner_keys[next_inner] < key
+                    && (next_inner == 0 || inner_keys[1] > inner_keys[0])
+                {
+                    consider(axis, inner[next_inner], left, right, true);
+                }
+                next_inner += 1;
+            }
+            // Count the ends, planars and starts at this position.
             let mut count = [0usize; 3];
             while i < ev.len() && ev[i].key() == key {
                 count[ev[i].kind() as usize] += 1;
@@ -138,37 +170,17 @@ pub fn find_best_plane(
             let [ends, planars, starts] = count;
             right -= ends + planars;
             let pos = from_order_key(key);
-            let s = params.candidate(
-                cell,
-                inv_area,
-                axis,
-                pos,
-                (left + planars) as f32,
-                right as f32,
-            );
-            if s.cost < best.split.cost {
-                best = PlaneSplit {
-                    split: s,
-                    planar_left: true,
-                };
-            }
+            consider(axis, pos, left + planars, right, true);
             if planars > 0 {
-                let s = params.candidate(
-                    cell,
-                    inv_area,
-                    axis,
-                    pos,
-                    left as f32,
-                    (right + planars) as f32,
-                );
-                if s.cost < best.split.cost {
-                    best = PlaneSplit {
-                        split: s,
-                        planar_left: false,
-                    };
-                }
+                consider(axis, pos, left, right + planars, false);
             }
             left += starts + planars;
+        }
+        while next_inner < 2 {
+            if next_inner == 0 || inner_keys[1] > inner_keys[0] {
+                consider(axis, inner[next_inner], left, right, true);
+            }
+            next_inner += 1;
         }
         debug_assert_eq!(
             (left, right),
@@ -177,6 +189,22 @@ pub fn find_best_plane(
         );
     }
     best
+}
+
+/// The smallest `f32` above `f` (`f` finite or -inf).
+#[inline]
+pub fn next_up(f: f32) -> f32 {
+    -next_down(-f)
+}
+
+/// The largest `f32` below `f` (`f` finite or +inf).
+#[inline]
+pub fn next_down(f: f32) -> f32 {
+    if f == 0.0 {
+        return -f32::from_bits(1);
+    }
+    let bits = f.to_bits();
+    f32::from_bits(if f > 0.0 { bits - 1 } else { bits + 1 })
 }
 
 /// Side of a primitive against the split plane.
@@ -274,6 +302,7 @@ pub fn split_axis_events(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use glam::Vec3;
 
     #[test]
     fn keys_keep_float_order() {
@@ -295,11 +324,63 @@ mod tests {
             assert_eq!(from_order_key(order_key(v)), v);
         }
         assert_eq!(order_key(-0.0), order_key(0.0));
+        for v in [-1.0f32, -1e-40, 0.0, -0.0, 1e-40, 1.0, 1e30] {
+            assert!(next_down(v) < v && next_up(v) > v, "{v}");
+            if v != 0.0 {
+                assert_eq!(order_key(next_up(v)), order_key(v) + 1, "{v}");
+                assert_eq!(order_key(next_down(v)), order_key(v) - 1, "{v}");
+            }
+        }
+    }
+
+    fn events_of(boxes: &[Aabb]) -> [Vec<Event>; 3] {
+        let mut ev: [Vec<Event>; 3] = Default::default();
+        for (i, b) in boxes.iter().enumerate() {
+            for (a, list) in ev.iter_mut().enumerate() {
+                push_events(list, b, a, i as u32);
+            }
+        }
+        for list in &mut ev {
+            list.sort_unstable();
+        }
+        ev
+    }
+
+    #[test]
+    fn sweep_splits_between_two_clusters() {
+        let params = Params::new(&crate::build::BuildConfig::default(), 4);
+        let cell = Aabb::new(Vec3::ZERO, Vec3::ONE);
+        let unit = |x: f32| Aabb::new(Vec3::new(x, 0.0, 0.0), Vec3::new(x + 0.1, 1.0, 1.0));
+        let boxes = [unit(0.0), unit(0.05), unit(0.85), unit(0.9)];
+        let best = find_best_plane(&params, &cell, 4, &events_of(&boxes));
+        assert_eq!(best.split.axis, 0);
+        assert!(best.split.pos >= 0.15 && best.split.pos <= 0.85, "{best:?}");
+        // The classification agrees with the sweep's counts.
+        let (mut side, mut straddlers) = (vec![9u8; 4], vec![]);
+        let (l, r) = classify(&events_of(&boxes)[0], &best, &mut side, &mut straddlers);
+        assert_eq!((l, r, straddlers.len()), (2, 2, 0));
+        assert_eq!(side, [LEFT_ONLY, LEFT_ONLY, RIGHT_ONLY, RIGHT_ONLY]);
+    }
+
+    #[test]
+    fn geometry_flat_on_a_face_is_shaved_off() {
+        // Two boxes flat in the top face z = 1 of the cell: the only event
+        // on z lies on the face, and the best plane is one ulp below it.
+        let params = Params::new(&crate::build::BuildConfig::default(), 2);
+        let cell = Aabb::new(Vec3::ZERO, Vec3::ONE);
+        let flat = Aabb::new(Vec3::new(0.0, 0.0, 1.0), Vec3::ONE);
+        let best = find_best_plane(&params, &cell, 2, &events_of(&[flat, flat]));
+        assert_eq!(
+            (best.split.axis, best.split.pos),
+            (2, next_down(1.0)),
+            "{best:?}"
+        );
+        assert!(best.split.cost < params.leaf_cost(2));
     }
 
     #[test]
     fn events_sort_by_position_then_kind() {
-        let mut ev = vec![
+        let mut ev = [
             Event::new(1.0, START, 3),
             Event::new(1.0, END, 7),
             Event::new(-0.0, START, 1),

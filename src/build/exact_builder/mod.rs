@@ -9,29 +9,39 @@
 //! [`KdTree`], so every query, the validator and the statistics work on it
 //! unchanged.
 //!
-//! The algorithm (paper, section 4):
+//! The algorithm, as in the paper's O(N log N) builder:
 //! 1. **Events, sorted once**: per axis, a start and an end event at the
 //!    bounds of each triangle's box (one planar event when the box is flat on
 //!    that axis), sorted by position and kind at the root only.
 //! 2. **Sweep** ([`events::find_best_plane`]): one linear pass per axis over a
 //!    node's sorted events evaluates the SAH at every event position, with
-//!    the primitives lying in the plane tried on either side.
+//!    the primitives lying in the plane tried on either side, and at the two
+//!    planes one ulp inside the cell's faces (where geometry lies flat on a
+//!    face, as a CAD part's cut face on the scene box, the best plane of the
+//!    interval next to it is there, not at the event on the face, which is
+//!    no candidate). Between events the SAH is linear in the position, so no
+//!    better plane lies between them.
 //! 3. **Classify** ([`events::classify`]): from the events of the split axis
 //!    each primitive is left only, right only, or straddling.
 //! 4. **Clip** ([`clip_triangle`]): each straddler is clipped to both child
 //!    cells (the triangle itself, not its box) and gets new events from the
-//!    clipped boxes; only those are sorted.
+//!    clipped boxes; only those are sorted. Clipping runs in `f64` against a
+//!    slightly grown cell and rounds outward, so a clipped box always holds
+//!    every point of the triangle in the cell (traversal needs no more), and
+//!    zero-area triangles are clipped as boxes.
 //! 5. **Split the lists** ([`events::split_axis_events`]): one pass per axis
 //!    keeps the one-sided events in order and merges the straddlers' new
 //!    ones in, so the children's lists are sorted without a sort.
 //!
 //! Every level costs linear time, so a tree of depth `O(log N)` costs
 //! `O(N log N)`. On more than one thread (and at least
-//! [`BuildConfig::serial_threshold`] triangles) the top of the tree is built
-//! on the caller until nodes hold at most `N / (4 T)` triangles; those
-//! subtrees are then tasks on a [`WorkerPool`], largest first, and are
-//! stitched together in pre-order. The tree is the same whatever the thread
-//! count.
+//! [`BuildConfig::serial_threshold`] triangles) the root's three sorts run on
+//! a [`WorkerPool`] and subtrees are tasks in its [`TaskPool`]: a worker that
+//! splits a node of at least [`MIN_TASK_PRIMS`] triangles offers the right
+//! child to the pool and goes on with the left, building both when the pool
+//! is full, as the fast builder does. The subtrees are stitched together in
+//! pre-order at the end, so the tree is the same whatever the thread count
+//! and the scheduling.
 //!
 //! ```
 //! use kdray::build::{build_exact, BuildConfig};
@@ -52,8 +62,10 @@ pub mod events;
 
 pub use clip::clip_triangle;
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+
 use glam::Vec3;
-use kdray_runtime::{TaskPool, WorkerPool};
+use kdray_runtime::{TaskContext, TaskPool, WorkerPool};
 use parking_lot::Mutex;
 
 use super::config::BuildConfig;
@@ -65,9 +77,9 @@ use events::{
     classify, find_best_plane, push_events, split_axis_events, Event, PlaneSplit, END, MAX_PRIMS,
 };
 
-/// Subtree tasks are made of nodes with at most `N / (TASKS_PER_THREAD * T)`
-/// triangles.
-const TASKS_PER_THREAD: usize = 4;
+/// The smallest right child a parallel build offers to other workers;
+/// smaller subtrees are built where they are.
+pub const MIN_TASK_PRIMS: usize = 2048;
 
 /// Build a kd-tree over the triangles of `mesh` with the exact O(N log N)
 /// SAH sweep and perfect splits. `config` supplies the cost model
@@ -78,7 +90,7 @@ const TASKS_PER_THREAD: usize = 4;
 /// # Errors
 ///
 /// [`Error::Config`] for a bad configuration; [`Error::ResourceLimit`] when
-/// the mesh has more than 2^30 triangles, the tree would overflow its node
+/// the mesh has 2^30 triangles or more, the tree would overflow its node
 /// or reference fields, or the estimated working memory (the root's event
 /// lists four times over, plus one byte per triangle per worker) is over
 /// `memory_budget`; [`Error::Runtime`] when the workers cannot be started.
@@ -100,7 +112,7 @@ pub fn build_exact(mesh: &Mesh, config: &BuildConfig) -> Result<KdTree, Error> {
     let threads = resolve_threads(config.threads);
     let parallel = threads > 1 && n >= config.serial_threshold;
 
-    // Events of every triangle's box, per axis (paper, 4.2).
+    // Events of every triangle's box, per axis.
     let mut scene = Aabb::EMPTY;
     let mut events: [Vec<Event>; 3] = Default::default();
     for (i, tri) in triangles.iter().enumerate() {
@@ -128,7 +140,13 @@ pub fn build_exact(mesh: &Mesh, config: &BuildConfig) -> Result<KdTree, Error> {
         depth: 0,
     };
     let (nodes, prim_indices) = if parallel {
-        build_parallel(&params, &triangles, root, threads)?
+        build_parallel(
+            &params,
+            &triangles,
+            root,
+            threads,
+            config.task_pool_capacity,
+        )?
     } else {
         // Sort the events once; every node below keeps them sorted.
         let mut root = root;
@@ -136,7 +154,7 @@ pub fn build_exact(mesh: &Mesh, config: &BuildConfig) -> Result<KdTree, Error> {
             ev.sort_unstable();
         }
         let mut worker = Worker::new(&params, &triangles);
-        worker.build(root, None)?;
+        worker.build(root, &Inline)?;
         (worker.nodes, worker.prim_refs)
     };
     Ok(KdTree {
@@ -168,12 +186,19 @@ struct NodeWork {
     depth: usize,
 }
 
-/// Subtrees the top of a parallel build leaves to tasks.
-struct TopPhase {
-    /// Nodes of at most this many primitives become tasks.
-    task_size: usize,
-    /// Each task's placeholder node in the top tree, and its work.
-    tasks: Vec<(u32, NodeWork)>,
+/// Where a subtree build may hand a node over to another worker.
+trait Offer {
+    /// Take `work` as a task and return its id, or give it back.
+    fn offer(&self, work: NodeWork) -> Result<usize, NodeWork>;
+}
+
+/// Builds everything where it is.
+struct Inline;
+
+impl Offer for Inline {
+    fn offer(&self, work: NodeWork) -> Result<usize, NodeWork> {
+        Err(work)
+    }
 }
 
 /// One worker's state: scratch reused from node to node, and the nodes and
@@ -189,6 +214,9 @@ struct Worker<'a> {
     fresh: [[Vec<Event>; 3]; 2],
     nodes: Vec<Node>,
     prim_refs: Vec<u32>,
+    /// Right children handed to other tasks: their placeholder node here,
+    /// in increasing order, and the task's id.
+    links: Vec<(u32, usize)>,
 }
 
 impl<'a> Worker<'a> {
@@ -201,19 +229,14 @@ impl<'a> Worker<'a> {
             fresh: Default::default(),
             nodes: Vec::new(),
             prim_refs: Vec::new(),
+            links: Vec::new(),
         }
     }
 
-    /// Build the subtree of `work`, left child first. In the top phase of a
-    /// parallel build, nodes small enough are left to tasks instead.
-    fn build(&mut self, work: NodeWork, mut top: Option<&mut TopPhase>) -> Result<(), Error> {
-        if let Some(top) = top.as_deref_mut() {
-            if work.count <= top.task_size {
-                let at = self.push_node(Node::leaf(0, 0))?;
-                top.tasks.push((at, work));
-                return Ok(());
-            }
-        }
+    /// Build the subtree of `work`, left child first; a right child big
+    /// enough is offered to `offer` first, and when taken, a placeholder
+    /// node stands for it here.
+    fn build(&mut self, work: NodeWork, offer: &dyn Offer) -> Result<(), Error> {
         let n = work.count;
         // Find the best plane, or decide on a leaf (the fast builder's rules).
         let plane = if n <= self.params.max_leaf_prims || work.depth >= self.params.max_depth {
@@ -227,13 +250,26 @@ impl<'a> Worker<'a> {
         let me = self.push_node(Node::leaf(0, 0))?;
         let Split { axis, pos, .. } = plane.split;
         let (left, right) = self.split(work, &plane);
-        self.build(left, top.as_deref_mut())?;
+        let right = if right.count >= MIN_TASK_PRIMS {
+            offer.offer(right)
+        } else {
+            Err(right)
+        };
+        self.build(left, offer)?;
         let right_index = self.nodes.len() as u32;
         self.nodes[me as usize] = Node::inner(axis, pos, right_index);
-        self.build(right, top)
+        match right {
+            Err(right) => self.build(right, offer),
+            Ok(task) => {
+                self.push_node(Node::leaf(0, 0))?;
+                self.links.push((right_index, task));
+                Ok(())
+            }
+        }
     }
 
-    /// Classify, clip the straddlers and split the event lists (paper, 4.3).
+    /// Classify, clip the straddlers and split the event lists, keeping them
+    /// sorted.
     fn split(&mut self, work: NodeWork, plane: &PlaneSplit) -> (NodeWork, NodeWork) {
         let Split { axis, pos, .. } = plane.split;
         let (left_cell, right_cell) = work.cell.split(axis, pos);
@@ -334,20 +370,43 @@ impl<'a> Worker<'a> {
     }
 }
 
-/// What a subtree task made: its nodes and references, indices local to it.
-type Built = Result<(Vec<Node>, Vec<u32>), Error>;
+/// What a subtree task made: its nodes and references, indices local to
+/// it, and where its right children handed to other tasks hang.
+struct Built {
+    nodes: Vec<Node>,
+    refs: Vec<u32>,
+    links: Vec<(u32, usize)>,
+}
 
-/// The parallel build: sort the root's axes on the workers, build the top of
-/// the tree here, the subtrees below it as tasks, then stitch them together.
+/// A subtree task: its id and its root.
+type Task = (usize, NodeWork);
+
+/// Hands right children to the task pool of a parallel build.
+struct PoolOffer<'a, 'c> {
+    ctx: &'a TaskContext<'c, Task>,
+    next_id: &'a AtomicUsize,
+}
+
+impl Offer for PoolOffer<'_, '_> {
+    fn offer(&self, work: NodeWork) -> Result<usize, NodeWork> {
+        let id = self.next_id.fetch_add(1, Ordering::Relaxed);
+        match self.ctx.try_push((id, work)) {
+            Ok(()) => Ok(id),
+            Err((_, work)) => Err(work),
+        }
+    }
+}
+
+/// The parallel build: sort the root's axes on the workers, build the
+/// subtrees as tasks (the root's first), then stitch them together.
 fn build_parallel(
     params: &Params,
     triangles: &[[Vec3; 3]],
     root: NodeWork,
     threads: usize,
+    capacity: usize,
 ) -> Result<(Vec<Node>, Vec<u32>), Error> {
     let pool = WorkerPool::new(threads)?;
-    let threads = pool.threads();
-    let n = root.count;
     // Sort the three axes' events on the workers.
     let NodeWork {
         cell,
@@ -368,58 +427,48 @@ fn build_parallel(
         depth,
     };
 
-    // The top of the tree, on this thread.
-    let mut top = TopPhase {
-        task_size: (n / (TASKS_PER_THREAD * threads)).max(1),
-        tasks: Vec::new(),
-    };
-    let mut top_worker = Worker::new(params, triangles);
-    top_worker.build(root, Some(&mut top))?;
-
-    // The subtrees, largest first, as tasks on the pool.
-    let mut tasks = top.tasks;
-    tasks.sort_by_key(|(_, w)| std::cmp::Reverse(w.count));
-    let placeholders: Vec<u32> = tasks.iter().map(|(at, _)| *at).collect();
-    let work: Vec<Mutex<Option<NodeWork>>> = tasks
-        .into_iter()
-        .map(|(_, w)| Mutex::new(Some(w)))
-        .collect();
-    let results: Vec<Mutex<Option<Built>>> = work.iter().map(|_| Mutex::new(None)).collect();
-    let queue: TaskPool<usize> = TaskPool::with_capacity(work.len().max(1))?;
-    for i in 0..work.len() {
-        queue
-            .try_push(i)
-            .map_err(|_| Error::Geometry("task pool overflow".into()))?;
+    // Every subtree is a task; a task offers its big right children.
+    let queue: TaskPool<Task> = TaskPool::with_capacity(capacity)?;
+    if queue.try_push((0, root)).is_err() {
+        unreachable!("a new task pool has room for one task");
     }
-    let workers: Vec<Mutex<Option<Worker<'_>>>> = (0..threads).map(|_| Mutex::new(None)).collect();
-    pool.run_tasks(&queue, |ctx, i| {
+    let next_id = AtomicUsize::new(1);
+    let results: Mutex<Vec<Option<Result<Built, Error>>>> = Mutex::new(Vec::new());
+    let workers: Vec<Mutex<Option<Worker<'_>>>> =
+        (0..pool.threads()).map(|_| Mutex::new(None)).collect();
+    pool.run_tasks(&queue, |ctx, (id, work)| {
         let mut slot = workers[ctx.worker()].lock();
         let worker = slot.get_or_insert_with(|| Worker::new(params, triangles));
+        let offer = PoolOffer {
+            ctx,
+            next_id: &next_id,
+        };
+        let built = worker.build(work, &offer).map(|()| Built {
+            nodes: std::mem::take(&mut worker.nodes),
+            refs: std::mem::take(&mut worker.prim_refs),
+            links: std::mem::take(&mut worker.links),
+        });
         worker.nodes.clear();
         worker.prim_refs.clear();
-        let job = work[i].lock().take().expect("each task runs once");
-        let built = worker.build(job, None).map(|()| {
-            (
-                std::mem::take(&mut worker.nodes),
-                std::mem::take(&mut worker.prim_refs),
-            )
-        });
-        *results[i].lock() = Some(built);
+        worker.links.clear();
+        let mut results = results.lock();
+        if results.len() <= id {
+            results.resize_with(id + 1, || None);
+        }
+        results[id] = Some(built);
     });
 
-    // Stitch the subtrees into the top tree, in pre-order.
-    let mut subtree_of = vec![usize::MAX; top_worker.nodes.len()];
-    for (i, &at) in placeholders.iter().enumerate() {
-        subtree_of[at as usize] = i;
+    // Stitch the subtrees together, in pre-order from the root's task.
+    let mut built: Vec<Option<Built>> = Vec::new();
+    for r in results.into_inner() {
+        built.push(r.transpose()?);
     }
-    let mut built = Vec::with_capacity(results.len());
-    for r in results {
-        built.push(r.into_inner().expect("every task ran")?);
-    }
-    let total_nodes =
-        top_worker.nodes.len() + built.iter().map(|(nodes, _)| nodes.len()).sum::<usize>();
-    let total_refs =
-        top_worker.prim_refs.len() + built.iter().map(|(_, refs)| refs.len()).sum::<usize>();
+    let total_nodes: usize = built
+        .iter()
+        .flatten()
+        .map(|b| b.nodes.len() - b.links.len())
+        .sum();
+    let total_refs: usize = built.iter().flatten().map(|b| b.refs.len()).sum();
     if total_nodes > MAX_NODE_FIELD as usize || total_refs > u32::MAX as usize {
         return Err(Error::ResourceLimit {
             what: "tree nodes",
@@ -428,60 +477,51 @@ fn build_parallel(
         });
     }
     let mut out = Stitch {
-        top: &top_worker.nodes,
-        top_refs: &top_worker.prim_refs,
-        subtree_of: &subtree_of,
         built: &built,
         nodes: Vec::with_capacity(total_nodes),
         refs: Vec::with_capacity(total_refs),
     };
-    out.emit(0);
+    out.emit(0, 0);
+    debug_assert_eq!(out.nodes.len(), total_nodes);
     Ok((out.nodes, out.refs))
 }
 
-/// The stitching of a parallel build's subtrees into its top tree.
+/// The stitching of a parallel build's subtrees into one tree.
 struct Stitch<'a> {
-    top: &'a [Node],
-    top_refs: &'a [u32],
-    subtree_of: &'a [usize],
-    built: &'a [(Vec<Node>, Vec<u32>)],
+    built: &'a [Option<Built>],
     nodes: Vec<Node>,
     refs: Vec<u32>,
 }
 
 impl Stitch<'_> {
-    /// Append top node `index` and everything below it, in pre-order.
-    fn emit(&mut self, index: usize) {
-        let node = self.top[index];
-        let task = self.subtree_of[index];
-        if task != usize::MAX {
-            // A subtree: shift its right children and leaf offsets.
-            let (nodes, refs) = &self.built[task];
-            let (node_base, ref_base) = (self.nodes.len() as u32, self.refs.len() as u32);
-            self.nodes.extend(nodes.iter().map(|&n| {
-                let mut n = n;
-                if n.is_leaf() {
-                    n.set_prim_offset(n.prim_offset() + ref_base);
-                } else {
-                    n.set_right_child(n.right_child() + node_base);
+    /// Append node `index` of task `task` and everything below it, in
+    /// pre-order.
+    fn emit(&mut self, task: usize, index: usize) {
+        let built = self.built[task].as_ref().expect("every linked task ran");
+        let node = built.nodes[index];
+        if node.is_leaf() {
+            if node.prim_count() == 0 {
+                let link = built
+                    .links
+                    .binary_search_by_key(&(index as u32), |&(at, _)| at);
+                if let Ok(link) = link {
+                    // A placeholder: the subtree another task built.
+                    return self.emit(built.links[link].1, 0);
                 }
-                n
-            }));
-            self.refs.extend_from_slice(refs);
-        } else if node.is_leaf() {
+            }
             let start = node.prim_offset() as usize;
             let count = node.prim_count() as usize;
             let offset = self.refs.len() as u32;
             self.refs
-                .extend_from_slice(&self.top_refs[start..start + count]);
+                .extend_from_slice(&built.refs[start..start + count]);
             self.nodes.push(Node::leaf(offset, count as u32));
         } else {
             let me = self.nodes.len();
             self.nodes.push(node);
-            self.emit(index + 1);
+            self.emit(task, index + 1);
             let right = self.nodes.len() as u32;
             self.nodes[me] = Node::inner(node.axis(), node.split_pos(), right);
-            self.emit(node.right_child() as usize);
+            self.emit(task, node.right_child() as usize);
         }
     }
 }
