@@ -142,7 +142,11 @@ impl<T: Copy + Default> ChunkStack<T> {
         if len == 0 {
             // An empty span at the current position; touches no chunk.
             let start = self.chunks.get(self.current).map_or(0, |c| c.end);
-            return Ok(Span { chunk: self.current as u32, start: start as u32, len: 0 });
+            return Ok(Span {
+                chunk: self.current as u32,
+                start: start as u32,
+                len: 0,
+            });
         }
 
         // Find the chunk: the current one, the next (kept from an earlier
@@ -156,7 +160,11 @@ impl<T: Copy + Default> ChunkStack<T> {
             Some(current) if fits(current) => self.current,
             Some(_) => {
                 let next = self.current + 1;
-                if !self.chunks.get(next).is_some_and(|c| c.data.len() >= len) {
+                let next_fits = match self.chunks.get(next) {
+                    Some(chunk) => chunk.data.len() >= len,
+                    None => false,
+                };
+                if !next_fits {
                     // Chunks after the current one hold no live span, so
                     // inserting here moves no live span's chunk index.
                     let chunk = Self::new_chunk(self.chunk_len.max(len))?;
@@ -167,21 +175,32 @@ impl<T: Copy + Default> ChunkStack<T> {
         };
         self.current = chunk;
         let target = &mut self.chunks[chunk];
-        debug_assert!(fits(target), "ChunkStack picked a chunk that cannot hold the request");
+        debug_assert!(
+            fits(target),
+            "ChunkStack picked a chunk that cannot hold the request"
+        );
         let start = target.end;
         target.end += len;
         self.used += len;
         self.peak_used = self.peak_used.max(self.used);
-        Ok(Span { chunk: chunk as u32, start: start as u32, len: len32 })
+        Ok(Span {
+            chunk: chunk as u32,
+            start: start as u32,
+            len: len32,
+        })
     }
 
     /// A chunk of `len` default elements.
     fn new_chunk(len: usize) -> Result<StackChunk<T>, Error> {
         u32::try_from(len).map_err(|_| Error::Capacity { requested: len })?;
         let mut data = Vec::new();
-        data.try_reserve_exact(len).map_err(|_| Error::Capacity { requested: len })?;
+        data.try_reserve_exact(len)
+            .map_err(|_| Error::Capacity { requested: len })?;
         data.resize(len, T::default());
-        Ok(StackChunk { data: data.into_boxed_slice(), end: 0 })
+        Ok(StackChunk {
+            data: data.into_boxed_slice(),
+            end: 0,
+        })
     }
 
     /// Whether `span` ends where the current chunk's used part ends, i.e. it
@@ -394,7 +413,11 @@ impl<T: Copy + Default> ChunkPool<T> {
             chunk_len_log2 <= 31,
             "ChunkPool::new: chunk_len_log2 = {chunk_len_log2}, at most 31 is supported"
         );
-        ChunkPool { chunks: Vec::new(), shift: chunk_len_log2, len: 0 }
+        ChunkPool {
+            chunks: Vec::new(),
+            shift: chunk_len_log2,
+            len: 0,
+        }
     }
 
     /// The elements per chunk.
@@ -408,7 +431,8 @@ impl<T: Copy + Default> ChunkPool<T> {
         let index = self.len;
         let (chunk, offset) = (index >> self.shift, index & (self.chunk_len() - 1));
         if chunk == self.chunks.len() {
-            self.chunks.push(vec![T::default(); self.chunk_len()].into_boxed_slice());
+            self.chunks
+                .push(vec![T::default(); self.chunk_len()].into_boxed_slice());
         }
         self.chunks[chunk][offset] = value;
         self.len += 1;
@@ -421,7 +445,11 @@ impl<T: Copy + Default> ChunkPool<T> {
     ///
     /// If `index >= len()`.
     pub fn get(&self, index: usize) -> &T {
-        assert!(index < self.len, "ChunkPool::get: index {index} out of bounds (len {})", self.len);
+        assert!(
+            index < self.len,
+            "ChunkPool::get: index {index} out of bounds (len {})",
+            self.len
+        );
         &self.chunks[index >> self.shift][index & (self.chunk_len() - 1)]
     }
 
@@ -452,7 +480,10 @@ impl<T: Copy + Default> ChunkPool<T> {
 
     /// The elements in index order.
     pub fn iter(&self) -> impl Iterator<Item = &T> + '_ {
-        self.chunks.iter().flat_map(|chunk| chunk.iter()).take(self.len)
+        self.chunks
+            .iter()
+            .flat_map(|chunk| chunk.iter())
+            .take(self.len)
     }
 
     /// Forgets every element and keeps every chunk for the next frame.
@@ -487,8 +518,15 @@ mod tests {
 
     #[test]
     fn span_len() {
-        let span = Span { chunk: 0, start: 3, len: 4 };
-        assert_eq!((span.len(), span.is_empty(), span.range()), (4, false, 3..7));
+        let span = Span {
+            chunk: 0,
+            start: 3,
+            len: 4,
+        };
+        assert_eq!(
+            (span.len(), span.is_empty(), span.range()),
+            (4, false, 3..7)
+        );
         assert!(Span::default().is_empty());
     }
 
@@ -529,7 +567,9 @@ mod tests {
     fn oversized_span_is_refused_cleanly() {
         let mut stack = ChunkStack::<u8>::new(8);
         let too_big = u32::MAX as usize + 1;
-        assert!(matches!(stack.try_alloc(too_big), Err(Error::Capacity { requested }) if requested == too_big));
+        assert!(
+            matches!(stack.try_alloc(too_big), Err(Error::Capacity { requested }) if requested == too_big)
+        );
         assert_eq!((stack.chunk_count(), stack.used()), (0, 0));
     }
 

@@ -42,14 +42,23 @@ impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Error::ThreadCount { requested, max } => {
-                write!(f, "{requested} worker threads requested, at most {max} are supported")
+                write!(
+                    f,
+                    "{requested} worker threads requested, at most {max} are supported"
+                )
             }
             Error::Spawn(err) => write!(f, "could not spawn a worker thread: {err}"),
             Error::Capacity { requested } if *requested == 0 => {
-                write!(f, "a capacity of 0 elements was requested, at least 1 is needed")
+                write!(
+                    f,
+                    "a capacity of 0 elements was requested, at least 1 is needed"
+                )
             }
             Error::Capacity { requested } => {
-                write!(f, "a capacity of {requested} elements could not be allocated")
+                write!(
+                    f,
+                    "a capacity of {requested} elements could not be allocated"
+                )
             }
         }
     }
@@ -70,9 +79,15 @@ mod tests {
 
     #[test]
     fn display_names_the_numbers() {
-        let text = Error::ThreadCount { requested: 2000, max: 1024 }.to_string();
+        let text = Error::ThreadCount {
+            requested: 2000,
+            max: 1024,
+        }
+        .to_string();
         assert!(text.contains("2000") && text.contains("1024"), "{text}");
-        assert!(Error::Capacity { requested: 0 }.to_string().contains("at least 1"));
+        assert!(Error::Capacity { requested: 0 }
+            .to_string()
+            .contains("at least 1"));
         assert!(Error::Capacity { requested: 77 }.to_string().contains("77"));
     }
 

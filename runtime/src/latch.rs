@@ -75,9 +75,10 @@ impl CountLatch {
         self.remaining.load(Ordering::Acquire) == 0
     }
 
-    /// Blocks until every worker has counted down: spins briefly, then parks.
-    pub(crate) fn wait(&self) {
-        if sleep::spin_until(|| self.is_done()) {
+    /// Blocks until every worker has counted down: spins briefly (if `spin`),
+    /// then parks.
+    pub(crate) fn wait(&self, spin: bool) {
+        if sleep::spin_until(spin, || self.is_done()) {
             return;
         }
         let mut guard = self.lock.lock();
@@ -96,7 +97,7 @@ mod tests {
     fn a_zero_count_is_done_at_once() {
         let latch = CountLatch::default();
         latch.reset(0);
-        latch.wait();
+        latch.wait(true);
         assert!(latch.is_done());
     }
 
@@ -111,7 +112,7 @@ mod tests {
                     std::thread::spawn(move || latch.count_down())
                 })
                 .collect();
-            latch.wait();
+            latch.wait(true);
             assert!(latch.is_done());
             for handle in handles {
                 handle.join().unwrap();

@@ -74,6 +74,23 @@ const INLINE_RESULT_BYTES: usize = 1024;
 /// Create it once (for example at start-up, shared by `Arc` between a builder
 /// and a renderer) and reuse it for every phase of every frame: it spawns its
 /// threads in [`new`](Self::new) and joins them when dropped.
+///
+/// - **Phases.** Each of [`broadcast`](Self::broadcast),
+///   [`for_each_slice`](Self::for_each_slice),
+///   [`map_reduce`](Self::map_reduce) and [`run_tasks`](Self::run_tasks) runs
+///   its closure on every worker and returns when all are done. The calling
+///   thread is worker 0. Starting a phase makes no heap allocation. With one
+///   thread, phases run inline on the caller.
+/// - **Idle workers** spin for a few microseconds (not at all when the pool
+///   has more workers than hardware threads), then park on a condition
+///   variable; they use no CPU between frames.
+/// - **Panics** in any worker's closure are caught; the phase still runs to
+///   its end on the other workers, then the first payload is raised again on
+///   the caller. The pool stays usable.
+/// - **Threads.** Phases from different threads on one pool are serialized
+///   (the second caller waits). A phase started from inside a phase of the
+///   same pool panics with a message rather than deadlocking; a phase of a
+///   *different* pool inside a phase is fine.
 pub struct WorkerPool {
     /// State shared with the worker threads.
     shared: Arc<Shared>,
@@ -101,6 +118,8 @@ struct Shared {
     phase: Mutex<()>,
     /// Tasks run by each worker since the pool was created.
     tasks_run: Box<[CachePadded<AtomicU64>]>,
+    /// Whether waits spin before they park (not when oversubscribed).
+    spin: bool,
 }
 
 /// The phase slot.
@@ -109,7 +128,8 @@ struct Slot {
     generation: u64,
     /// The closure of the current generation.
     job: Option<JobRef>,
-    /// Set when the pool is dropped: workers exit.
+    /// Set (with a last generation bump) when the pool is dropped: workers
+    /// exit.
     shutdown: bool,
 }
 
@@ -169,19 +189,29 @@ impl WorkerPool {
                 .map_or(1, usize::from)
                 .min(MAX_THREADS),
             n if n > MAX_THREADS => {
-                return Err(Error::ThreadCount { requested: n, max: MAX_THREADS });
+                return Err(Error::ThreadCount {
+                    requested: n,
+                    max: MAX_THREADS,
+                });
             }
             n => n,
         };
         let shared = Arc::new(Shared {
             id: reentry::next_pool_id(),
-            slot: Mutex::new(Slot { generation: 0, job: None, shutdown: false }),
+            slot: Mutex::new(Slot {
+                generation: 0,
+                job: None,
+                shutdown: false,
+            }),
             wake: Condvar::new(),
             generation: CachePadded::new(AtomicU64::new(0)),
             latch: CountLatch::default(),
             panic: Mutex::new(None),
             phase: Mutex::new(()),
-            tasks_run: (0..threads).map(|_| CachePadded::new(AtomicU64::new(0))).collect(),
+            tasks_run: (0..threads)
+                .map(|_| CachePadded::new(AtomicU64::new(0)))
+                .collect(),
+            spin: sleep::should_spin(threads),
         });
         let mut pool = WorkerPool {
             shared,
@@ -203,12 +233,12 @@ impl WorkerPool {
                     for _ in worker..threads {
                         pool.shared.latch.count_down();
                     }
-                    pool.shared.latch.wait();
+                    pool.shared.latch.wait(false);
                     return Err(Error::Spawn(err)); // dropping `pool` joins the others
                 }
             }
         }
-        pool.shared.latch.wait();
+        pool.shared.latch.wait(false);
         Ok(pool)
     }
 
@@ -280,7 +310,8 @@ impl WorkerPool {
         if self.threads <= INLINE_RESULTS && std::mem::size_of::<T>() <= INLINE_RESULT_BYTES {
             self.map_reduce_inline(len, &map, reduce)
         } else {
-            let slots: Vec<Mutex<Option<T>>> = (0..self.threads).map(|_| Mutex::new(None)).collect();
+            let slots: Vec<Mutex<Option<T>>> =
+                (0..self.threads).map(|_| Mutex::new(None)).collect();
             self.map_reduce_in(&slots, len, &map, reduce)
         }
     }
@@ -298,7 +329,13 @@ impl WorkerPool {
     }
 
     /// [`map_reduce`](Self::map_reduce) with one result slot per worker.
-    fn map_reduce_in<T, M, R>(&self, slots: &[Mutex<Option<T>>], len: usize, map: &M, reduce: R) -> T
+    fn map_reduce_in<T, M, R>(
+        &self,
+        slots: &[Mutex<Option<T>>],
+        len: usize,
+        map: &M,
+        reduce: R,
+    ) -> T
     where
         T: Send,
         M: Fn(usize, Range<usize>) -> T + Sync,
@@ -309,10 +346,14 @@ impl WorkerPool {
             let value = map(worker, slice_range(len, threads, worker));
             *slots[worker].lock() = Some(value);
         });
-        let mut results = slots
-            .iter()
-            .map(|slot| slot.lock().take().expect("map_reduce: a worker stored no result"));
-        let first = results.next().expect("map_reduce: a pool has at least one worker");
+        let mut results = slots.iter().map(|slot| {
+            slot.lock()
+                .take()
+                .expect("map_reduce: a worker stored no result")
+        });
+        let first = results
+            .next()
+            .expect("map_reduce: a pool has at least one worker");
         results.fold(first, reduce)
     }
 
@@ -337,7 +378,7 @@ impl WorkerPool {
         let _entered = self.enter();
         let _phase = tasks.begin_phase();
         self.dispatch(&|worker| {
-            let (ran, payload) = tasks.work(worker, &f);
+            let (ran, payload) = tasks.work(worker, self.shared.spin, &f);
             self.shared.tasks_run[worker].fetch_add(ran, Ordering::Relaxed);
             if let Some(payload) = payload {
                 panic::resume_unwind(payload);
@@ -351,7 +392,10 @@ impl WorkerPool {
         let mark = reentry::enter(self.shared.id);
         sleep::prepare_thread();
         let lock = self.shared.phase.lock();
-        Entered { _lock: lock, _mark: mark }
+        Entered {
+            _lock: lock,
+            _mark: mark,
+        }
     }
 
     /// Runs `job` on every worker and waits for all of them; the caller must
@@ -371,11 +415,12 @@ impl WorkerPool {
             slot.job = Some(JobRef::new(job));
             shared.generation.store(slot.generation, Ordering::Release);
         }
+        // From now on, leaving this function in any way first waits for every
+        // worker (the guard), so `job` outlives all their calls.
+        let completion = Completion { shared };
         shared.wake.notify_all();
 
-        // Run worker 0's part here; from now on, leaving this function in any
-        // way first waits for every worker (the guard), so `job` outlives them.
-        let completion = Completion { shared };
+        // Run worker 0's part here.
         if let Err(payload) = panic::catch_unwind(AssertUnwindSafe(|| job(0))) {
             shared.store_panic(payload);
         }
@@ -402,7 +447,9 @@ impl Shared {
     /// Waits for a phase newer than `seen` (spinning briefly, then parked) and
     /// returns its closure, or `None` when the pool shuts down.
     fn next_job(&self, seen: &mut u64) -> Option<JobRef> {
-        sleep::spin_until(|| self.generation.load(Ordering::Acquire) != *seen);
+        sleep::spin_until(self.spin, || {
+            self.generation.load(Ordering::Acquire) != *seen
+        });
         let mut slot = self.slot.lock();
         while slot.generation == *seen && !slot.shutdown {
             self.wake.wait(&mut slot);
@@ -412,7 +459,10 @@ impl Shared {
         }
         debug_assert_eq!(slot.generation, *seen + 1, "a worker missed a phase");
         *seen = slot.generation;
-        Some(slot.job.expect("a new phase generation always carries its job"))
+        Some(
+            slot.job
+                .expect("a new phase generation always carries its job"),
+        )
     }
 }
 
@@ -457,7 +507,7 @@ struct Completion<'a> {
 
 impl Drop for Completion<'_> {
     fn drop(&mut self) {
-        self.shared.latch.wait();
+        self.shared.latch.wait(self.shared.spin);
         self.shared.slot.lock().job = None;
     }
 }
@@ -477,7 +527,15 @@ impl Drop for AbortOnUnwind {
 
 impl Drop for WorkerPool {
     fn drop(&mut self) {
-        self.shared.slot.lock().shutdown = true;
+        {
+            let mut slot = self.shared.slot.lock();
+            slot.shutdown = true;
+            // Also a new generation, so that a spinning worker stops spinning.
+            slot.generation += 1;
+            self.shared
+                .generation
+                .store(slot.generation, Ordering::Release);
+        }
         self.shared.wake.notify_all();
         for handle in self.handles.drain(..) {
             // A worker only returns normally (it aborts otherwise), so a join
@@ -533,6 +591,68 @@ mod tests {
             }
             assert!(calls.iter().all(|c| c.load(Ordering::Relaxed) == 20));
         }
+    }
+
+    #[test]
+    fn map_reduce_folds_in_worker_order() {
+        for threads in [1, 2, 3] {
+            let pool = WorkerPool::new(threads).unwrap();
+            let order = pool.map_reduce(
+                10,
+                |worker, range| vec![(worker, range)],
+                |mut a, b| {
+                    a.extend(b);
+                    a
+                },
+            );
+            let expected: Vec<_> = (0..threads)
+                .map(|w| (w, slice_range(10, threads, w)))
+                .collect();
+            assert_eq!(order, expected);
+        }
+    }
+
+    #[test]
+    fn run_tasks_runs_a_small_tree() {
+        let pool = WorkerPool::new(3).unwrap();
+        let tasks = TaskPool::with_capacity(2).unwrap();
+        let count = AtomicUsize::new(0);
+        fn visit(ctx: &TaskContext<'_, u32>, depth: u32, count: &AtomicUsize) {
+            count.fetch_add(1, Ordering::Relaxed);
+            if depth < 5 {
+                for _ in 0..2 {
+                    if let Err(child) = ctx.try_push(depth + 1) {
+                        visit(ctx, child, count);
+                    }
+                }
+            }
+        }
+        for _ in 0..3 {
+            tasks.try_push(0).unwrap();
+            pool.run_tasks(&tasks, |ctx, depth| visit(ctx, depth, &count));
+        }
+        assert_eq!(count.into_inner(), 3 * 63);
+    }
+
+    #[test]
+    fn a_worker_panic_reaches_the_caller_and_the_pool_survives() {
+        let pool = WorkerPool::new(2).unwrap();
+        let result = panic::catch_unwind(AssertUnwindSafe(|| {
+            pool.broadcast(|worker| {
+                if worker == 1 {
+                    panic::resume_unwind(Box::new("worker 1 failed"));
+                }
+            })
+        }));
+        let payload = result.expect_err("the panic reaches the caller");
+        assert_eq!(payload.downcast_ref::<&str>(), Some(&"worker 1 failed"));
+        let tasks = TaskPool::new();
+        tasks.try_push(1u8).unwrap();
+        let result = panic::catch_unwind(AssertUnwindSafe(|| {
+            pool.run_tasks(&tasks, |_, _| panic::resume_unwind(Box::new(7u32)))
+        }));
+        assert_eq!(result.unwrap_err().downcast_ref::<u32>(), Some(&7));
+        assert_eq!(pool.map_reduce(4, |_, r| r.len(), |a, b| a + b), 4);
     }
 
     #[test]

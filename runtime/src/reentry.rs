@@ -49,7 +49,9 @@ pub(crate) fn enter(id: u64) -> Entry {
         ACTIVE.set(active);
     }
     DEPTH.set(depth + 1);
-    Entry { _not_send: std::marker::PhantomData }
+    Entry {
+        _not_send: std::marker::PhantomData,
+    }
 }
 
 /// Keeps this thread marked as inside a phase; dropping it (also while

@@ -6,6 +6,13 @@
 //! phases and quick task hand-offs need no futex round trip, and then parks
 //! on a `parking_lot::Condvar`, so nothing burns a core while it waits for
 //! long.
+//!
+//! The spin never yields: on a loaded machine `sched_yield` hands the core to
+//! another process for a whole time slice. On two loaded cores, a spin that
+//! ended in `yield_now`s made the stress test of short phases about 75 times
+//! slower (56 s against 0.7 s) than this bounded spin. And a pool with more
+//! workers than hardware threads does not spin at all (see [`should_spin`]):
+//! the thread it waits for may need the very core it spins on.
 
 use std::cell::Cell;
 use std::time::Duration;
@@ -13,24 +20,34 @@ use std::time::Duration;
 use crossbeam_utils::Backoff;
 use parking_lot::{Condvar, Mutex};
 
-/// Spins with exponential backoff (ending in a few `yield_now`s) until
-/// `ready` returns true or the backoff is exhausted; returns the last answer
-/// of `ready`.
+/// Rounds of [`Backoff::spin`] before a wait parks: 1, 2, 4, ..., 64 spin-loop
+/// hints, 127 in all (a few microseconds).
+const SPIN_ROUNDS: u32 = 7;
+
+/// Whether the waits of a pool of `threads` workers should spin before they
+/// park: only when every worker can have a hardware thread of its own.
+pub(crate) fn should_spin(threads: usize) -> bool {
+    threads <= std::thread::available_parallelism().map_or(1, usize::from)
+}
+
+/// Spins with exponential backoff, without yielding, until `ready` returns
+/// true or [`SPIN_ROUNDS`] are done; returns the last answer of `ready`. With
+/// `spin == false` it only asks `ready` once.
 ///
 /// `ready` is only a hint read without the lock; the caller confirms it under
 /// the lock before it acts, and parks if the spin gave up.
 #[inline]
-pub(crate) fn spin_until(mut ready: impl FnMut() -> bool) -> bool {
-    let backoff = Backoff::new();
-    loop {
-        if ready() {
-            return true;
+pub(crate) fn spin_until(spin: bool, mut ready: impl FnMut() -> bool) -> bool {
+    if spin {
+        let backoff = Backoff::new();
+        for _ in 0..SPIN_ROUNDS {
+            if ready() {
+                return true;
+            }
+            backoff.spin();
         }
-        if backoff.is_completed() {
-            return false;
-        }
-        backoff.snooze();
     }
+    ready()
 }
 
 thread_local! {
@@ -61,7 +78,7 @@ mod tests {
     #[test]
     fn spin_until_returns_true_at_once_when_ready() {
         let mut calls = 0;
-        assert!(spin_until(|| {
+        assert!(spin_until(true, || {
             calls += 1;
             true
         }));
@@ -71,11 +88,17 @@ mod tests {
     #[test]
     fn spin_until_gives_up() {
         let mut calls = 0;
-        assert!(!spin_until(|| {
+        assert!(!spin_until(true, || {
             calls += 1;
             false
         }));
-        assert!(calls > 1);
+        assert_eq!(calls, SPIN_ROUNDS + 1);
+        calls = 0;
+        assert!(!spin_until(false, || {
+            calls += 1;
+            false
+        }));
+        assert_eq!(calls, 1);
     }
 
     #[test]

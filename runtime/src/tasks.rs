@@ -65,6 +65,10 @@ use crate::{sleep, Error};
 /// more through their [`TaskContext`]. Create it once and reuse it: it
 /// allocates its ring only in [`new`](Self::new) /
 /// [`with_capacity`](Self::with_capacity).
+///
+/// Only running tasks are expected to push during a phase. A task pushed by
+/// another thread after the phase found the pool empty stays queued for the
+/// next phase.
 pub struct TaskPool<T> {
     /// The ring and the phase's counters, under the one lock of the pool.
     state: Mutex<State<T>>,
@@ -125,7 +129,9 @@ impl<T> TaskPool<T> {
         let mut queue = VecDeque::new();
         queue
             .try_reserve_exact(capacity)
-            .map_err(|_| Error::Capacity { requested: capacity })?;
+            .map_err(|_| Error::Capacity {
+                requested: capacity,
+            })?;
         Ok(TaskPool {
             state: Mutex::new(State {
                 queue,
@@ -217,17 +223,26 @@ impl<T> TaskPool<T> {
     }
 
     /// One worker's part of a task phase: takes and runs tasks until the phase
-    /// is over. Returns how many tasks it ran and the first panic of a task it
-    /// ran (the caller re-raises it).
+    /// is over, spinning briefly before it parks if `spin`. Returns how many
+    /// tasks it ran and the first panic of a task it ran (the caller re-raises
+    /// it).
     ///
     /// After a task panics, the phase is aborted: every worker drops the tasks
     /// it takes instead of running them, until the ring is empty and no task
     /// is running.
-    pub(crate) fn work<F>(&self, worker: usize, f: &F) -> (u64, Option<Box<dyn Any + Send>>)
+    pub(crate) fn work<F>(
+        &self,
+        worker: usize,
+        spin: bool,
+        f: &F,
+    ) -> (u64, Option<Box<dyn Any + Send>>)
     where
         F: Fn(&TaskContext<'_, T>, T),
     {
-        let ctx = TaskContext { tasks: self, worker };
+        let ctx = TaskContext {
+            tasks: self,
+            worker,
+        };
         let mut ran = 0u64;
         let mut first_panic = None;
         // Whether this worker already spun since it last found work.
@@ -281,7 +296,7 @@ impl<T> TaskPool<T> {
             if !spun {
                 spun = true;
                 MutexGuard::unlocked(&mut state, || {
-                    sleep::spin_until(|| {
+                    sleep::spin_until(spin, || {
                         self.len_hint.load(Ordering::Relaxed) > 0
                             || self.finished_hint.load(Ordering::Relaxed)
                     })
@@ -406,7 +421,7 @@ mod tests {
         pool.try_push(10u32).unwrap();
         let total = std::cell::Cell::new(0u32);
         let _phase = pool.begin_phase();
-        let (ran, panic) = pool.work(0, &|ctx: &TaskContext<'_, u32>, n: u32| {
+        let (ran, panic) = pool.work(0, true, &|ctx: &TaskContext<'_, u32>, n: u32| {
             total.set(total.get() + 1);
             if n > 0 {
                 if let Err(n) = ctx.try_push(n - 1) {
@@ -430,6 +445,9 @@ mod tests {
         let pool = TaskPool::<u8>::new();
         pool.try_push(1).unwrap();
         let text = format!("{pool:?}");
-        assert!(text.contains("len: 1") && text.contains("capacity: 256"), "{text}");
+        assert!(
+            text.contains("len: 1") && text.contains("capacity: 256"),
+            "{text}"
+        );
     }
 }

@@ -17,7 +17,10 @@ fn lifo_release_reuses_the_same_elements() {
     assert_eq!(stack.get(c), &[2; 20][..], "alloc returns stale values");
     stack.release(c);
     stack.release(a);
-    assert_eq!((stack.used(), stack.peak_used(), stack.chunk_count()), (0, 30, 1));
+    assert_eq!(
+        (stack.used(), stack.peak_used(), stack.chunk_count()),
+        (0, 30, 1)
+    );
     stack.reset_peak();
     assert_eq!(stack.peak_used(), 0);
 }
@@ -45,11 +48,23 @@ fn shrinking_an_older_span_panics_in_debug() {
 #[test]
 fn chunks_are_added_only_when_full() {
     let mut stack = ChunkStack::<u32>::new(1000);
-    assert_eq!((stack.chunk_count(), stack.capacity_bytes()), (0, 0), "new allocates nothing");
+    assert_eq!(
+        (stack.chunk_count(), stack.capacity_bytes()),
+        (0, 0),
+        "new allocates nothing"
+    );
     let spans: Vec<_> = (0..10).map(|_| stack.alloc(100)).collect();
-    assert_eq!(stack.chunk_count(), 1, "ten 100-element spans fill one 1000-element chunk");
+    assert_eq!(
+        stack.chunk_count(),
+        1,
+        "ten 100-element spans fill one 1000-element chunk"
+    );
     let next = stack.alloc(1);
-    assert_eq!(stack.chunk_count(), 2, "the 1001st element needs a new chunk");
+    assert_eq!(
+        stack.chunk_count(),
+        2,
+        "the 1001st element needs a new chunk"
+    );
     // A request larger than the chunk length gets a chunk of its own size.
     let big = stack.alloc(5000);
     assert_eq!(stack.chunk_count(), 3);
@@ -67,7 +82,12 @@ fn chunks_are_added_only_when_full() {
 /// One "frame": a left-first recursion that allocates a worst-case list per
 /// child, shrinks it, recurses and releases in LIFO order.
 fn frame(stack: &mut ChunkStack<u32>, nodes: &mut ChunkPool<[u32; 2]>, prims: usize) -> u64 {
-    fn recurse(stack: &mut ChunkStack<u32>, nodes: &mut ChunkPool<[u32; 2]>, list: kdray_runtime::Span, depth: u32) -> u64 {
+    fn recurse(
+        stack: &mut ChunkStack<u32>,
+        nodes: &mut ChunkPool<[u32; 2]>,
+        list: kdray_runtime::Span,
+        depth: u32,
+    ) -> u64 {
         nodes.push([depth, list.len() as u32]);
         if list.len() <= 4 || depth > 20 {
             return stack.get(list).iter().map(|&p| u64::from(p)).sum::<u64>();
@@ -114,16 +134,29 @@ fn after_reset_a_same_sized_workload_adds_no_chunk() {
     let mut stack = ChunkStack::<u32>::new(4096);
     let mut nodes = ChunkPool::new(8);
     frame(&mut stack, &mut nodes, 20_000);
-    let (chunks, bytes, node_chunks, node_count) =
-        (stack.chunk_count(), stack.capacity_bytes(), nodes.chunk_count(), nodes.len());
-    assert!(chunks > 1 && node_chunks > 1, "the workload spans several chunks");
+    let (chunks, bytes, node_chunks, node_count) = (
+        stack.chunk_count(),
+        stack.capacity_bytes(),
+        nodes.chunk_count(),
+        nodes.len(),
+    );
+    assert!(
+        chunks > 1 && node_chunks > 1,
+        "the workload spans several chunks"
+    );
     for _ in 0..3 {
         stack.reset();
         nodes.reset();
         assert!(nodes.is_empty());
         frame(&mut stack, &mut nodes, 20_000);
-        assert_eq!((stack.chunk_count(), stack.capacity_bytes()), (chunks, bytes));
-        assert_eq!((nodes.chunk_count(), nodes.len()), (node_chunks, node_count));
+        assert_eq!(
+            (stack.chunk_count(), stack.capacity_bytes()),
+            (chunks, bytes)
+        );
+        assert_eq!(
+            (nodes.chunk_count(), nodes.len()),
+            (node_chunks, node_count)
+        );
     }
 }
 
@@ -186,7 +219,10 @@ fn chunk_pool_grows_by_whole_chunks_and_keeps_them() {
     assert_eq!(pool.chunk_count(), 1, "16 elements fill one 2^4 chunk");
     pool.push(16);
     assert_eq!(pool.chunk_count(), 2);
-    assert_eq!(pool.iter().copied().collect::<Vec<_>>(), (0..17).collect::<Vec<_>>());
+    assert_eq!(
+        pool.iter().copied().collect::<Vec<_>>(),
+        (0..17).collect::<Vec<_>>()
+    );
     *pool.get_mut(3) = 99;
     assert_eq!(*pool.get(3), 99);
     pool.reset();

@@ -56,7 +56,10 @@ fn for_each_slice_writes_equal_the_sequential_result() {
                     out[i].store((i as u64 * i as u64 % 977) as u32, Ordering::Relaxed);
                 }
             });
-            let got: Vec<u64> = out.iter().map(|v| u64::from(v.load(Ordering::Relaxed))).collect();
+            let got: Vec<u64> = out
+                .iter()
+                .map(|v| u64::from(v.load(Ordering::Relaxed)))
+                .collect();
             assert_eq!(got, expected, "threads {threads}");
         }
     });
@@ -65,7 +68,9 @@ fn for_each_slice_writes_equal_the_sequential_result() {
 #[test]
 fn map_reduce_equals_the_sequential_result() {
     common::within(LIMIT, || {
-        let values: Vec<f32> = (0..250_007).map(|i| ((i * 7919) % 1000) as f32 * 0.001 + 0.3).collect();
+        let values: Vec<f32> = (0..250_007)
+            .map(|i| ((i * 7919) % 1000) as f32 * 0.001 + 0.3)
+            .collect();
         let exact: u64 = (0..values.len() as u64).map(|i| i * 3 + 1).sum();
         for threads in THREADS {
             let pool = WorkerPool::new(threads).unwrap();
@@ -86,15 +91,24 @@ fn map_reduce_equals_the_sequential_result() {
                 .reduce(|a, b| a + b)
                 .unwrap();
             for _ in 0..5 {
-                let parallel = pool.map_reduce(values.len(), |_, range| slice_sum(range), |a, b| a + b);
-                assert_eq!(parallel.to_bits(), sequential.to_bits(), "threads {threads}");
+                let parallel =
+                    pool.map_reduce(values.len(), |_, range| slice_sum(range), |a, b| a + b);
+                assert_eq!(
+                    parallel.to_bits(),
+                    sequential.to_bits(),
+                    "threads {threads}"
+                );
             }
 
             // Worker order: concatenating the workers' ids gives 0, 1, 2, ...
-            let order = pool.map_reduce(0, |w, _| vec![w], |mut a, b| {
-                a.extend(b);
-                a
-            });
+            let order = pool.map_reduce(
+                0,
+                |w, _| vec![w],
+                |mut a, b| {
+                    a.extend(b);
+                    a
+                },
+            );
             assert_eq!(order, (0..threads).collect::<Vec<_>>());
         }
     });
@@ -140,7 +154,10 @@ fn broadcast_runs_once_per_worker_on_named_threads() {
             if worker == 0 {
                 assert_eq!(current.id(), caller, "worker 0 is the calling thread");
             } else {
-                assert_eq!(current.name(), Some(format!("kdray-worker-{worker}").as_str()));
+                assert_eq!(
+                    current.name(),
+                    Some(format!("kdray-worker-{worker}").as_str())
+                );
             }
         });
         assert!(seen.iter().all(|s| s.load(Ordering::Relaxed) == 1));
@@ -170,7 +187,11 @@ fn two_threads_share_one_pool() {
                 std::thread::spawn(move || {
                     for round in 0..300u64 {
                         let len = (round * 37 + caller * 11) as usize % 5000;
-                        let sum = pool.map_reduce(len, |_, r| r.map(|i| i as u64).sum::<u64>(), |a, b| a + b);
+                        let sum = pool.map_reduce(
+                            len,
+                            |_, r| r.map(|i| i as u64).sum::<u64>(),
+                            |a, b| a + b,
+                        );
                         assert_eq!(sum, (len as u64) * (len as u64).saturating_sub(1) / 2);
                         let hits = AtomicUsize::new(0);
                         pool.broadcast(|_| {
@@ -204,7 +225,10 @@ fn nested_phases_panic_instead_of_deadlocking() {
                 }));
                 let payload = result.expect_err("a nested phase must panic");
                 let message = common::panic_message(&*payload);
-                assert!(message.contains("do not nest"), "unexpected panic: {message}");
+                assert!(
+                    message.contains("do not nest"),
+                    "unexpected panic: {message}"
+                );
                 // The pool still works.
                 let hits = AtomicUsize::new(0);
                 pool.broadcast(|_| {

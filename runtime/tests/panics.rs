@@ -60,7 +60,8 @@ fn every_worker_panicking_raises_one_of_them() {
     common::within(LIMIT, || {
         let pool = WorkerPool::new(4).unwrap();
         for _ in 0..20 {
-            let message = expect_panic(|| pool.broadcast(|worker| panic!("{INTENTIONAL} {worker}")));
+            let message =
+                expect_panic(|| pool.broadcast(|worker| panic!("{INTENTIONAL} {worker}")));
             assert!(message.starts_with(INTENTIONAL), "{message}");
             check_pool_works(&pool);
         }
@@ -76,7 +77,13 @@ fn a_panicking_map_or_reduce_reaches_the_caller() {
             let message = expect_panic(|| {
                 pool.map_reduce(
                     10,
-                    |worker, _| if worker == threads - 1 { panic!("{INTENTIONAL} in map") } else { 1 },
+                    |worker, _| {
+                        if worker == threads - 1 {
+                            panic!("{INTENTIONAL} in map")
+                        } else {
+                            1
+                        }
+                    },
                     |a, b| a + b,
                 );
             });
@@ -84,7 +91,11 @@ fn a_panicking_map_or_reduce_reaches_the_caller() {
             check_pool_works(&pool);
             if threads > 1 {
                 let message = expect_panic(|| {
-                    pool.map_reduce(10, |_, _| 1, |_, _| -> i32 { panic!("{INTENTIONAL} in reduce") });
+                    pool.map_reduce(
+                        10,
+                        |_, _| 1,
+                        |_, _| -> i32 { panic!("{INTENTIONAL} in reduce") },
+                    );
                 });
                 assert_eq!(message, format!("{INTENTIONAL} in reduce"));
                 check_pool_works(&pool);
@@ -98,7 +109,12 @@ fn a_panicking_task_ends_the_phase_and_empties_the_pool() {
     common::quiet_intentional_panics();
     common::within(LIMIT, || {
         /// A binary tree of depth 14; the task with id `bad` panics.
-        fn task(ctx: &TaskContext<'_, (u32, u32)>, (depth, id): (u32, u32), bad: u32, ran: &AtomicUsize) {
+        fn task(
+            ctx: &TaskContext<'_, (u32, u32)>,
+            (depth, id): (u32, u32),
+            bad: u32,
+            ran: &AtomicUsize,
+        ) {
             ran.fetch_add(1, Ordering::Relaxed);
             if id == bad {
                 panic!("{INTENTIONAL} in task {id}");
@@ -117,10 +133,15 @@ fn a_panicking_task_ends_the_phase_and_empties_the_pool() {
             for bad in [0, 1, 500, 20_000] {
                 let ran = AtomicUsize::new(0);
                 tasks.try_push((0, 0)).unwrap();
-                let message = expect_panic(|| pool.run_tasks(&tasks, |ctx, t| task(ctx, t, bad, &ran)));
-                assert_eq!(message, format!("{INTENTIONAL} in task {bad}"), "threads {threads}");
+                let message =
+                    expect_panic(|| pool.run_tasks(&tasks, |ctx, t| task(ctx, t, bad, &ran)));
+                assert_eq!(
+                    message,
+                    format!("{INTENTIONAL} in task {bad}"),
+                    "threads {threads}"
+                );
                 assert!(tasks.is_empty(), "the queued tasks were dropped");
-                assert!(ran.into_inner() <= (1 << 15) - 1);
+                assert!(ran.into_inner() < (1 << 15));
 
                 // The same pool and task pool run the next phase in full.
                 let ran = AtomicUsize::new(0);
@@ -150,9 +171,15 @@ fn dropped_tasks_are_dropped_once() {
         for _ in 0..200 {
             assert!(tasks.try_push(Token(&drops)).is_ok());
         }
-        let message = expect_panic(|| pool.run_tasks(&tasks, |_, _token| panic!("{INTENTIONAL} with a token")));
+        let message = expect_panic(|| {
+            pool.run_tasks(&tasks, |_, _token| panic!("{INTENTIONAL} with a token"))
+        });
         assert!(message.starts_with(INTENTIONAL));
-        assert_eq!(drops.load(Ordering::Relaxed), 200, "every task dropped exactly once, run or not");
+        assert_eq!(
+            drops.load(Ordering::Relaxed),
+            200,
+            "every task dropped exactly once, run or not"
+        );
         assert!(tasks.is_empty());
     });
 }

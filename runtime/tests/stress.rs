@@ -25,7 +25,11 @@ fn random_task(ctx: &TaskContext<'_, (u64, u64)>, (budget, seed): (u64, u64), co
     let mut left = budget - 1;
     let children = rng.below(4).min(left);
     for c in 0..children {
-        let share = if c + 1 == children { left } else { 1 + rng.below(left - (children - c - 1)) };
+        let share = if c + 1 == children {
+            left
+        } else {
+            1 + rng.below(left - (children - c - 1))
+        };
         left -= share;
         let child = (share, rng.next_u64());
         if let Err(child) = ctx.try_push(child) {
@@ -46,7 +50,11 @@ fn sequential_count(budget: u64, seed: u64) -> u64 {
     let children = rng.below(4).min(left);
     let mut total = 1;
     for c in 0..children {
-        let share = if c + 1 == children { left } else { 1 + rng.below(left - (children - c - 1)) };
+        let share = if c + 1 == children {
+            left
+        } else {
+            1 + rng.below(left - (children - c - 1))
+        };
         left -= share;
         total += sequential_count(share, rng.next_u64());
     }
@@ -60,19 +68,27 @@ fn many_short_phases_with_random_task_trees() {
         for threads in [1, 2, 3, 4, 8] {
             let pool = WorkerPool::new(threads).unwrap();
             let tasks = TaskPool::with_capacity(1 + rng.below(32) as usize).unwrap();
-            for phase in 0..400 {
+            for phase in 0..3000 {
                 match phase % 4 {
                     0 | 1 => {
                         let (budget, seed) = (1 + rng.below(300), rng.next_u64());
                         let count = AtomicU64::new(0);
                         tasks.try_push((budget, seed)).unwrap();
                         pool.run_tasks(&tasks, |ctx, task| random_task(ctx, task, &count));
-                        assert_eq!(count.into_inner(), sequential_count(budget, seed), "threads {threads} phase {phase}");
+                        assert_eq!(
+                            count.into_inner(),
+                            sequential_count(budget, seed),
+                            "threads {threads} phase {phase}"
+                        );
                         assert!(tasks.is_empty());
                     }
                     2 => {
                         let len = rng.below(5000) as usize;
-                        let sum = pool.map_reduce(len, |_, r| r.map(|i| i as u64).sum::<u64>(), |a, b| a + b);
+                        let sum = pool.map_reduce(
+                            len,
+                            |_, r| r.map(|i| i as u64).sum::<u64>(),
+                            |a, b| a + b,
+                        );
                         assert_eq!(sum, (len as u64) * (len as u64).saturating_sub(1) / 2);
                     }
                     _ => {
@@ -96,7 +112,7 @@ fn tiny_task_pools_under_contention() {
         let pool = WorkerPool::new(6).unwrap();
         let tasks = TaskPool::with_capacity(1).unwrap();
         let mut rng = Rng::new(99);
-        for _ in 0..300 {
+        for _ in 0..2000 {
             let (budget, seed) = (1 + rng.below(2000), rng.next_u64());
             let count = AtomicU64::new(0);
             tasks.try_push((budget, seed)).unwrap();
@@ -117,7 +133,7 @@ fn two_callers_run_task_phases_on_one_pool() {
                     // Each caller has its own task pool.
                     let tasks = TaskPool::with_capacity(16).unwrap();
                     let mut rng = Rng::new(1000 + caller);
-                    for _ in 0..300 {
+                    for _ in 0..2000 {
                         let (budget, seed) = (1 + rng.below(500), rng.next_u64());
                         let count = AtomicU64::new(0);
                         tasks.try_push((budget, seed)).unwrap();
@@ -138,7 +154,7 @@ fn two_callers_run_task_phases_on_one_pool() {
 fn pools_created_and_dropped_in_a_loop() {
     common::within(LIMIT, || {
         let mut rng = Rng::new(5);
-        for _ in 0..60 {
+        for _ in 0..200 {
             let threads = 1 + rng.below(6) as usize;
             let pool = WorkerPool::new(threads).unwrap();
             let tasks = TaskPool::new();

@@ -44,7 +44,14 @@ fn fork_join_tree(pool: &WorkerPool, tasks: &TaskPool<Range<usize>>) {
             inline_count.fetch_add(1, Ordering::Relaxed);
             run(ctx, right, visits, task_count, inline_count, leaf_sum);
         }
-        run(ctx, range.start..mid, visits, task_count, inline_count, leaf_sum);
+        run(
+            ctx,
+            range.start..mid,
+            visits,
+            task_count,
+            inline_count,
+            leaf_sum,
+        );
     }
 
     tasks.try_push(0..LEAVES).unwrap();
@@ -53,7 +60,11 @@ fn fork_join_tree(pool: &WorkerPool, tasks: &TaskPool<Range<usize>>) {
     });
 
     let n = LEAVES as u64;
-    assert_eq!(task_count.into_inner(), 2 * n - 1, "every task runs exactly once");
+    assert_eq!(
+        task_count.into_inner(),
+        2 * n - 1,
+        "every task runs exactly once"
+    );
     assert_eq!(leaf_sum.into_inner(), n * (n - 1) / 2);
     assert!(visits.iter().all(|v| v.load(Ordering::Relaxed) == 1));
     assert!(tasks.is_empty());
@@ -84,15 +95,25 @@ fn a_full_pool_gives_the_task_back() {
         assert_eq!(tasks.try_push(i), Ok(()));
     }
     assert_eq!(tasks.len(), 256);
-    assert_eq!(tasks.try_push(256), Err(256), "the 257th push fails and returns the task");
+    assert_eq!(
+        tasks.try_push(256),
+        Err(256),
+        "the 257th push fails and returns the task"
+    );
     assert_eq!(tasks.try_pop(), Some(0));
     assert_eq!(tasks.try_push(256), Ok(()));
 
     let small = TaskPool::with_capacity(1).unwrap();
     small.try_push("a").unwrap();
     assert_eq!(small.try_push("b"), Err("b"));
-    assert!(matches!(TaskPool::<u8>::with_capacity(0), Err(Error::Capacity { requested: 0 })));
-    assert_eq!(TaskPool::<u8>::default().capacity(), TaskPool::<u8>::DEFAULT_CAPACITY);
+    assert!(matches!(
+        TaskPool::<u8>::with_capacity(0),
+        Err(Error::Capacity { requested: 0 })
+    ));
+    assert_eq!(
+        TaskPool::<u8>::default().capacity(),
+        TaskPool::<u8>::DEFAULT_CAPACITY
+    );
 }
 
 #[test]
@@ -150,6 +171,9 @@ fn tasks_may_push_many_children_and_wait_for_none() {
         }
         tasks.try_push(0).unwrap();
         pool.run_tasks(&tasks, |ctx, depth| task(ctx, depth, &count));
-        assert_eq!(count.into_inner(), (0..=6).map(|d| 4u64.pow(d)).sum::<u64>());
+        assert_eq!(
+            count.into_inner(),
+            (0..=6).map(|d| 4u64.pow(d)).sum::<u64>()
+        );
     });
 }

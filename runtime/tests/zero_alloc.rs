@@ -74,17 +74,30 @@ fn split(ctx: &TaskContext<'_, Range<u32>>, mut range: Range<u32>, sum: &AtomicU
 }
 
 /// One frame of pool work; returns a checksum.
-fn frame(pool: &WorkerPool, tasks: &TaskPool<Range<u32>>, memory: &[parking_lot::Mutex<WorkerMemory>], values: &[f32]) -> u64 {
+fn frame(
+    pool: &WorkerPool,
+    tasks: &TaskPool<Range<u32>>,
+    memory: &[parking_lot::Mutex<WorkerMemory>],
+    values: &[f32],
+) -> u64 {
     // Data-parallel: a slice pass and two reductions (the results stay on the
     // stack for small types).
     let touched = AtomicU64::new(0);
     pool.for_each_slice(values.len(), |_, range| {
         touched.fetch_add(range.len() as u64, Ordering::Relaxed);
     });
-    let sum = pool.map_reduce(values.len(), |_, range| values[range].iter().sum::<f32>(), |a, b| a + b);
+    let sum = pool.map_reduce(
+        values.len(),
+        |_, range| values[range].iter().sum::<f32>(),
+        |a, b| a + b,
+    );
     let bounds = pool.map_reduce(
         values.len(),
-        |_, range| values[range].iter().fold([f32::MAX, f32::MIN], |[lo, hi], &v| [lo.min(v), hi.max(v)]),
+        |_, range| {
+            values[range]
+                .iter()
+                .fold([f32::MAX, f32::MIN], |[lo, hi], &v| [lo.min(v), hi.max(v)])
+        },
         |a, b| [a[0].min(b[0]), a[1].max(b[1])],
     );
     pool.broadcast(|_| {});
@@ -117,7 +130,23 @@ fn frame(pool: &WorkerPool, tasks: &TaskPool<Range<u32>>, memory: &[parking_lot:
     touched.into_inner() + sum as u64 + bounds[1] as u64 + task_sum.into_inner()
 }
 
+/// A worker's (list chunks, node chunks).
+fn chunk_counts(memory: &parking_lot::Mutex<WorkerMemory>) -> (usize, usize) {
+    let memory = memory.lock();
+    (memory.lists.chunk_count(), memory.nodes.chunk_count())
+}
+
 fn main() {
+    // The counter sees allocations (so a zero below means something).
+    COUNTING.store(true, Ordering::SeqCst);
+    let probe = std::hint::black_box(Box::new(1u64));
+    COUNTING.store(false, Ordering::SeqCst);
+    drop(probe);
+    assert!(
+        ALLOCATIONS.swap(0, Ordering::SeqCst) >= 1,
+        "the counting allocator counts nothing"
+    );
+
     let values: Vec<f32> = (0..200_000).map(|i| (i % 1000) as f32 * 0.5).collect();
     let mut failures = 0;
     for threads in [1, 2, 4] {
@@ -125,14 +154,16 @@ fn main() {
         let tasks = TaskPool::new();
         let memory: Vec<parking_lot::Mutex<WorkerMemory>> = (0..threads)
             .map(|_| {
-                parking_lot::Mutex::new(WorkerMemory { lists: ChunkStack::new(16_384), nodes: ChunkPool::new(10) })
+                parking_lot::Mutex::new(WorkerMemory {
+                    lists: ChunkStack::new(16_384),
+                    nodes: ChunkPool::new(10),
+                })
             })
             .collect();
 
         // The first frame may allocate: chunks, parking state, thread names.
         let first = frame(&pool, &tasks, &memory, &values);
-        let chunks: Vec<(usize, usize)> =
-            memory.iter().map(|m| (m.lock().lists.chunk_count(), m.lock().nodes.chunk_count())).collect();
+        let chunks: Vec<(usize, usize)> = memory.iter().map(chunk_counts).collect();
 
         // Later frames must not.
         for round in 0..5 {
@@ -142,10 +173,12 @@ fn main() {
             COUNTING.store(false, Ordering::SeqCst);
             let allocations = ALLOCATIONS.load(Ordering::SeqCst);
             assert_eq!(checksum, first);
-            let after: Vec<(usize, usize)> =
-                memory.iter().map(|m| (m.lock().lists.chunk_count(), m.lock().nodes.chunk_count())).collect();
+            let after: Vec<(usize, usize)> = memory.iter().map(chunk_counts).collect();
             assert_eq!(after, chunks, "a same-sized frame added a chunk");
-            println!("threads {threads} frame {}: {allocations} heap allocations", round + 2);
+            println!(
+                "threads {threads} frame {}: {allocations} heap allocations",
+                round + 2
+            );
             if allocations != 0 {
                 failures += 1;
             }
