@@ -71,6 +71,39 @@ impl Builder {
 
     /// A builder that runs on `pool` (its thread count wins over
     /// `config.threads`), for sharing one set of workers with a renderer.
+    ///
+    /// Rebuilding every frame on a shared pool:
+    /// ```
+    /// use std::sync::Arc;
+    /// use kdray::build::{Builder, BuildConfig};
+    /// use kdray::runtime::WorkerPool;
+    /// use kdray::{generate, KdTree, Ray, Vec3};
+    ///
+    /// let pool = Arc::new(WorkerPool::new(2)?);
+    /// let builder = Builder::with_pool(BuildConfig::default(), pool.clone());
+    /// let rest = generate::icosphere(3);
+    /// let mut mesh = rest.clone();
+    /// let mut tree = KdTree::empty();
+    /// for frame in 0..3 {
+    ///     // Move the vertices, then build the tree from scratch.
+    ///     let s = 1.0 + 0.1 * frame as f32;
+    ///     mesh.update_positions(|p| {
+    ///         for (q, r) in p.iter_mut().zip(rest.positions()) {
+    ///             *q = *r * s;
+    ///         }
+    ///     })?;
+    ///     builder.rebuild(&mesh, &mut tree)?;
+    ///     // Trace on the same workers.
+    ///     pool.for_each_slice(4, |_, range| {
+    ///         for i in range {
+    ///             let ray = Ray::new(Vec3::new(0.0, 0.0, 5.0), Vec3::new(0.01 * i as f32, 0.0, -1.0));
+    ///             assert!(tree.intersect(&ray).is_some());
+    ///         }
+    ///     });
+    /// }
+    /// tree.validate(&mesh)?;
+    /// # Ok::<(), kdray::Error>(())
+    /// ```
     pub fn with_pool(config: BuildConfig, pool: Arc<WorkerPool>) -> Builder {
         Builder {
             config,
@@ -221,6 +254,32 @@ impl Builder {
 /// A set of primitives the builder can build over: a count and a box for
 /// each. Meshes are one; object trees with transforms (instances) and a
 /// user's own spheres or boxes are others.
+///
+/// ```
+/// use kdray::build::{Builder, BuildConfig, Primitives};
+/// use kdray::{Aabb, Hit, Ray, Vec3};
+///
+/// /// Unit cubes at integer positions.
+/// struct Cubes(Vec<Vec3>);
+/// impl Primitives for Cubes {
+///     fn len(&self) -> usize { self.0.len() }
+///     fn bounds(&self, i: usize) -> Aabb { Aabb::new(self.0[i], self.0[i] + Vec3::ONE) }
+/// }
+///
+/// let cubes = Cubes((0..100).map(|i| Vec3::new(2.0 * i as f32, 0.0, 0.0)).collect());
+/// let tree = Builder::new(BuildConfig::default()).build_prims(&cubes)?;
+/// tree.validate_with(cubes.len(), |i| cubes.bounds(i))?;
+/// // Trace: the closure intersects one primitive (here: its box).
+/// let ray = Ray::new(Vec3::new(-1.0, 0.5, 0.5), Vec3::X);
+/// let hit = tree.intersect_with(&ray, |i| {
+///     let b = cubes.bounds(i as usize);
+///     b.ray_interval(ray.origin, ray.dir.recip())
+///         .filter(|&(t0, _)| t0 > ray.t_min)
+///         .map(|(t0, _)| Hit { t: t0, prim: i, u: 0.0, v: 0.0 })
+/// });
+/// assert_eq!(hit.map(|h| (h.prim, h.t)), Some((0, 1.0)));
+/// # Ok::<(), kdray::Error>(())
+/// ```
 pub trait Primitives: Sync {
     /// How many primitives there are.
     fn len(&self) -> usize;
