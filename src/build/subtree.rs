@@ -251,7 +251,7 @@ impl<S: Spawn> Subtree<'_, S> {
                 requested: local as u64 + 1,
             });
         }
-        if local % MEMORY_CHECK_NODES == 0 {
+        if local.is_multiple_of(MEMORY_CHECK_NODES) {
             self.memory.update(self.ws.capacity_bytes())?;
         }
         self.ws.nodes.push(node);
