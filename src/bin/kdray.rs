@@ -1,6 +1,46 @@
-//! The kdray command line.
+//! The kdray command line: `kdray render MODEL.obj -o out.png`.
+//!
+//! Each subcommand lives in its own module under `src/bin/kdray/` with an
+//! `Args` struct (its flags) and a `run` function; `main` only dispatches,
+//! prints errors and sets the exit code. Errors go to stderr with exit
+//! code 1 (usage errors: clap's code 2); a panic prints one line, no trace.
 
-fn main() {
-    eprintln!("kdray: the command line is not built yet");
-    std::process::exit(2);
+#[path = "kdray/render.rs"]
+mod render;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Parallel SAH kd-trees and a packet ray tracer.
+#[derive(Parser, Debug)]
+#[command(name = "kdray", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// The subcommands.
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Render an OBJ model to a PNG image from the standard view.
+    Render(render::Args),
+}
+
+fn main() -> ExitCode {
+    // A bug is still reported as one line, not a backtrace.
+    std::panic::set_hook(Box::new(|info| {
+        eprintln!("kdray: internal error: {info}");
+    }));
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Render(args) => render::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("kdray: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
 }

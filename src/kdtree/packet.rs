@@ -4,9 +4,18 @@
 //! component) and walks the tree once for all of them, with a bit mask of
 //! the lanes still active in each subtree and one shared stack of postponed
 //! far children (Wald, Slusallek, Benthin, Wagner: "Interactive Rendering
-//! with Coherent Ray Tracing", 2001, section 3). Every per-lane loop is over
-//! a fixed 16 lanes with no data-dependent control flow, so the compiler
-//! turns it into SIMD code (SSE2 on a plain x86-64 build).
+//! with Coherent Ray Tracing", 2001, section 3).
+//!
+//! # Vectorisation
+//!
+//! Every per-lane loop runs over a fixed 16 lanes with no data-dependent
+//! branch (comparisons are combined with `&` and `|`, not `&&` and `||`), so
+//! the compiler turns it into SIMD code: four 4-wide SSE2 vectors in the
+//! portable build. The same code is compiled a second time inside
+//! `#[target_feature(enable = "avx2")]` functions, picked at run time when
+//! the CPU has AVX2 (two 8-wide vectors); see [`packet_kernel`]. Neither
+//! contracts multiplies and adds into FMAs, so both give the scalar
+//! results bit for bit.
 //!
 //! # Same answers as single rays
 //!
@@ -15,9 +24,11 @@
 //! `v`), and [`KdTree::occluded_packet`] what [`KdTree::occluded`] returns.
 //! That holds because each lane does the single-ray traversal's arithmetic
 //! on the same values in the same order:
-//! - the root interval, the crossing tolerance and every child interval are
-//!   computed with the same operations (`f32::min`/`max` included, so NaN
-//!   crossings give the whole interval, as in single-ray traversal);
+//! - the root interval, the crossing tolerance and every plane crossing are
+//!   computed with the same operations; child intervals are narrowed by a
+//!   select that differs from `f32::min`/`max` only in the sign of a zero,
+//!   which no comparison sees (see `narrow_t0`), and a NaN crossing keeps
+//!   the whole interval, as in single-ray traversal;
 //! - a lane visits a child exactly when the single ray would, and in the
 //!   same front-to-back order: the packet's lanes share the sign of every
 //!   direction component, so "near" is the same child for all of them;
@@ -31,12 +42,17 @@
 //!
 //! # Divergent lanes
 //!
-//! Lanes whose direction has a different sign pattern or a different
-//! dominant axis from the packet's majority, or a zero component (a ray
-//! parallel to a split plane takes a different path through a node), are
-//! traced as single rays. So is the whole packet when fewer than
-//! [`MIN_PACKET_LANES`] lanes agree. Camera rays in a 4x4 block almost
-//! always agree; reflection rays off curved surfaces often do not.
+//! Lanes fall back to single-ray traversal in two places:
+//! - at the start, lanes whose direction has a different sign pattern or a
+//!   different dominant axis from the packet's majority, or a zero
+//!   component (a ray parallel to a split plane takes a different path
+//!   through a node), are traced as single rays; so is the whole packet when
+//!   fewer than [`MIN_PACKET_LANES`] lanes agree. Camera rays in a 4x4 block
+//!   almost always agree; reflection rays off curved surfaces often do not;
+//! - during traversal, when at most [`DIVERGED_LANES`] lanes are left in a
+//!   subtree, each finishes that subtree as a single ray (the single-ray
+//!   step from that node and interval, so the answer is unchanged) and the
+//!   packet goes on with the rest of its stack.
 //!
 //! ```
 //! use kdray::build::{Builder, BuildConfig};
@@ -54,9 +70,18 @@
 //! }
 //! ```
 
+// Unsafe here: the AVX2 variants are `unsafe fn`s (target features), and
+// the packet stack reads only slots it wrote (`Stack::pop`).
+#![allow(unsafe_code)]
+// Lane loops index several arrays by lane: that is the structure-of-arrays
+// form the vectoriser wants.
+#![allow(clippy::needless_range_loop)]
+
+use std::mem::MaybeUninit;
+
 use glam::Vec3;
 
-use super::{KdTree, MAX_DEPTH};
+use super::{KdTree, Node, MAX_DEPTH};
 use crate::geometry::{intersect_triangle, Hit, Ray, RayShear};
 
 /// Rays in a packet: a 4x4 block.
@@ -72,6 +97,11 @@ pub const ALL_LANES: LaneMask = LaneMask::MAX;
 /// fewer, every lane is traced as a single ray.
 pub const MIN_PACKET_LANES: u32 = 4;
 
+/// A packet whose active lanes in a subtree are this few hands them to
+/// single-ray traversal of that subtree: a 16-wide step for one lane costs
+/// more than a scalar one (measured: with two lanes it is a wash).
+pub const DIVERGED_LANES: u32 = 1;
+
 /// The relative widening of plane crossings: must be the single-ray
 /// traversal's (`traverse.rs`), or the lanes would visit other cells.
 const TOL_REL: f32 = 1e-5;
@@ -80,6 +110,45 @@ const N: usize = PACKET_LANES;
 
 /// One `f32` per lane.
 type Lanes = [f32; N];
+
+/// The instruction set the packet kernels run with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PacketKernel {
+    /// The portable build (SSE2 on x86-64): 16 lanes in four 4-wide vectors.
+    Portable,
+    /// AVX2, chosen at run time when the CPU has it: two 8-wide vectors.
+    Avx2,
+}
+
+/// The kernel that [`KdTree::intersect_packet`] and
+/// [`KdTree::occluded_packet`] use: AVX2 when the CPU has it, unless the
+/// environment variable `KDRAY_PACKET_KERNEL` is `portable` (read once).
+/// Both kernels give the same answers, bit for bit.
+pub fn packet_kernel() -> PacketKernel {
+    static KERNEL: std::sync::OnceLock<PacketKernel> = std::sync::OnceLock::new();
+    *KERNEL.get_or_init(|| {
+        let forced_portable = std::env::var("KDRAY_PACKET_KERNEL").is_ok_and(|v| v == "portable");
+        if !forced_portable && avx2_available() {
+            PacketKernel::Avx2
+        } else {
+            PacketKernel::Portable
+        }
+    })
+}
+
+/// Whether this CPU runs the AVX2 kernels (the standard library caches
+/// the answer).
+#[inline]
+fn avx2_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
 
 /// The closest hits of a packet's lanes.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -101,11 +170,9 @@ pub struct PacketOcclusion {
 }
 
 /// The lanes of a packet that traverse together, prepared: everything the
-/// inner loops read, as lanes.
+/// inner loops read, as lanes (32-byte aligned, for whole-vector loads).
+#[repr(C, align(32))]
 struct Packet<'a> {
-    rays: &'a [Ray; N],
-    /// The lanes in the packet with a non-empty root interval.
-    mask: u32,
     /// Root interval of each lane.
     t0: Lanes,
     t1: Lanes,
@@ -122,6 +189,9 @@ struct Packet<'a> {
     sx: Lanes,
     sy: Lanes,
     sz: Lanes,
+    rays: &'a [Ray; N],
+    /// The lanes in the packet with a non-empty root interval.
+    mask: u32,
     /// The shared axis permutation of the watertight test.
     k: [usize; 3],
     /// Whether the direction is positive on each axis (then the left child
@@ -129,23 +199,54 @@ struct Packet<'a> {
     positive: [bool; 3],
 }
 
-/// A postponed subtree: its node, its lanes and their intervals.
+/// A postponed subtree: its lanes' intervals, its node and its lanes.
 #[derive(Clone, Copy)]
+#[repr(C, align(32))]
 struct Entry {
-    node: u32,
-    mask: u32,
     t0: Lanes,
     t1: Lanes,
+    node: u32,
+    mask: u32,
 }
 
-const EMPTY_ENTRY: Entry = Entry {
-    node: 0,
-    mask: 0,
-    t0: [0.0; N],
-    t1: [0.0; N],
-};
+/// The packet's one stack of postponed subtrees. Its slots stay
+/// uninitialised until pushed: zeroing 9 KiB per packet was a measurable
+/// share of a frame.
+struct Stack {
+    entries: [MaybeUninit<Entry>; MAX_DEPTH + 1],
+    len: usize,
+}
+
+impl Stack {
+    #[inline(always)]
+    fn new() -> Stack {
+        Stack {
+            entries: [const { MaybeUninit::uninit() }; MAX_DEPTH + 1],
+            len: 0,
+        }
+    }
+
+    /// Postpones `entry` (panics past `MAX_DEPTH + 1` entries, as the
+    /// single-ray stack does; the validator bounds tree depth).
+    #[inline(always)]
+    fn push(&mut self, entry: Entry) {
+        self.entries[self.len].write(entry);
+        self.len += 1;
+    }
+
+    /// The most recently postponed entry.
+    #[inline(always)]
+    fn pop(&mut self) -> Option<Entry> {
+        self.len = self.len.checked_sub(1)?;
+        // SAFETY: every slot below the old `len` was written by `push`
+        // (which writes slot `len`, then increments it) and has not been
+        // popped since; `Entry` is `Copy`, so reading it out is a copy.
+        Some(unsafe { self.entries[self.len].assume_init_read() })
+    }
+}
 
 /// The best hit of every lane so far (`prim == u32::MAX`: none yet).
+#[repr(C, align(32))]
 struct Best {
     t: Lanes,
     prim: [u32; N],
@@ -163,6 +264,30 @@ fn mask_where(f: impl Fn(usize) -> bool) -> u32 {
     m
 }
 
+/// `t0.max(lo)`, as the single-ray traversal narrows an interval, for a `t0`
+/// that is never NaN: `lo` when it is larger, else `t0` (NaN `lo` included).
+/// The two can differ only in the sign of a zero, and interval bounds are
+/// only ever compared, never multiplied, so no lane's path changes; the
+/// select compiles to one `maxps`, where `f32::max` needs a NaN fix-up.
+#[inline(always)]
+fn narrow_t0(t0: f32, lo: f32) -> f32 {
+    if lo > t0 {
+        lo
+    } else {
+        t0
+    }
+}
+
+/// `t1.min(hi)` for a `t1` that is never NaN; see [`narrow_t0`].
+#[inline(always)]
+fn narrow_t1(t1: f32, hi: f32) -> f32 {
+    if hi < t1 {
+        hi
+    } else {
+        t1
+    }
+}
+
 /// Calls `f` for every lane set in `m`, lowest first.
 #[inline(always)]
 fn for_each_lane(mut m: u32, mut f: impl FnMut(usize)) {
@@ -172,22 +297,83 @@ fn for_each_lane(mut m: u32, mut f: impl FnMut(usize)) {
     }
 }
 
-/// How a lane may join a packet: by its direction's sign pattern and the
-/// dominant axis of its shear; `None` when it must go alone.
-fn lane_key(ray: &Ray) -> Option<usize> {
-    let d = ray.dir;
-    if d.x == 0.0 || d.y == 0.0 || d.z == 0.0 {
-        return None;
-    }
-    let signs = (d.x > 0.0) as usize | ((d.y > 0.0) as usize) << 1 | ((d.z > 0.0) as usize) << 2;
-    Some(signs | RayShear::new(ray).kz << 3)
-}
-
 impl KdTree {
     /// The closest hits of up to 16 rays (the lanes set in `mask`), traced
     /// together: for every lane, exactly what [`KdTree::intersect`] returns
     /// for that ray. Lanes not in `mask` get `None`.
     pub fn intersect_packet(&self, rays: &[Ray; PACKET_LANES], mask: LaneMask) -> PacketHits {
+        self.intersect_packet_with(packet_kernel(), rays, mask)
+    }
+
+    /// [`intersect_packet`](Self::intersect_packet) with a chosen kernel
+    /// (for tests and benchmarks); AVX2 on a CPU without it runs the
+    /// portable kernel.
+    pub fn intersect_packet_with(
+        &self,
+        kernel: PacketKernel,
+        rays: &[Ray; PACKET_LANES],
+        mask: LaneMask,
+    ) -> PacketHits {
+        #[cfg(target_arch = "x86_64")]
+        if kernel == PacketKernel::Avx2 && avx2_available() {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { self.intersect_packet_avx2(rays, mask) };
+        }
+        let _ = kernel;
+        self.intersect_packet_in(rays, mask)
+    }
+
+    /// Whether each of up to 16 rays (the lanes set in `mask`) hits
+    /// anything, traced together: for every lane, exactly what
+    /// [`KdTree::occluded`] returns for that ray. Lanes not in `mask` are not
+    /// occluded.
+    pub fn occluded_packet(&self, rays: &[Ray; PACKET_LANES], mask: LaneMask) -> PacketOcclusion {
+        self.occluded_packet_with(packet_kernel(), rays, mask)
+    }
+
+    /// [`occluded_packet`](Self::occluded_packet) with a chosen kernel (for
+    /// tests and benchmarks); AVX2 on a CPU without it runs the portable
+    /// kernel.
+    pub fn occluded_packet_with(
+        &self,
+        kernel: PacketKernel,
+        rays: &[Ray; PACKET_LANES],
+        mask: LaneMask,
+    ) -> PacketOcclusion {
+        #[cfg(target_arch = "x86_64")]
+        if kernel == PacketKernel::Avx2 && avx2_available() {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { self.occluded_packet_avx2(rays, mask) };
+        }
+        let _ = kernel;
+        self.occluded_packet_in(rays, mask)
+    }
+
+    /// [`intersect_packet`](Self::intersect_packet) compiled for AVX2.
+    ///
+    /// # Safety
+    ///
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn intersect_packet_avx2(&self, rays: &[Ray; N], mask: LaneMask) -> PacketHits {
+        self.intersect_packet_in(rays, mask)
+    }
+
+    /// [`occluded_packet`](Self::occluded_packet) compiled for AVX2.
+    ///
+    /// # Safety
+    ///
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn occluded_packet_avx2(&self, rays: &[Ray; N], mask: LaneMask) -> PacketOcclusion {
+        self.occluded_packet_in(rays, mask)
+    }
+
+    /// The closest-hit kernel, inlined into each instruction-set variant.
+    #[inline(always)]
+    fn intersect_packet_in(&self, rays: &[Ray; N], mask: LaneMask) -> PacketHits {
         let mut out = PacketHits {
             hits: [None; N],
             single: 0,
@@ -201,11 +387,9 @@ impl KdTree {
         out
     }
 
-    /// Whether each of up to 16 rays (the lanes set in `mask`) hits
-    /// anything, traced together: for every lane, exactly what
-    /// [`KdTree::occluded`] returns for that ray. Lanes not in `mask` are not
-    /// occluded.
-    pub fn occluded_packet(&self, rays: &[Ray; PACKET_LANES], mask: LaneMask) -> PacketOcclusion {
+    /// The any-hit kernel, inlined into each instruction-set variant.
+    #[inline(always)]
+    fn occluded_packet_in(&self, rays: &[Ray; N], mask: LaneMask) -> PacketOcclusion {
         let (packet, single) = self.split_packet(rays, mask);
         let mut occluded = 0u32;
         for_each_lane(single as u32, |i| {
@@ -221,99 +405,160 @@ impl KdTree {
     }
 
     /// Splits the lanes of `mask` into a packet of agreeing lanes and the
-    /// lanes to trace singly. Untraceable rays are in neither: they miss.
+    /// lanes to trace singly. Untraceable rays, and packet lanes that miss
+    /// the scene box, are in neither: they miss, as single rays would.
+    #[inline(always)]
     fn split_packet<'a>(
         &self,
         rays: &'a [Ray; N],
         mask: LaneMask,
     ) -> (Option<Packet<'a>>, LaneMask) {
-        let mask = mask as u32;
         if self.topo.prim_count == 0 {
             return (None, 0);
         }
-        let traceable = mask & mask_where(|i| rays[i].is_traceable());
+        // The rays as lanes.
+        let mut org = [[0.0f32; N]; 3];
+        let mut dir = [[0.0f32; N]; 3];
+        let mut t_min = [0.0f32; N];
+        let mut t_max = [0.0f32; N];
+        for (i, ray) in rays.iter().enumerate() {
+            for a in 0..3 {
+                org[a][i] = ray.origin[a];
+                dir[a][i] = ray.dir[a];
+            }
+            t_min[i] = ray.t_min;
+            t_max[i] = ray.t_max;
+        }
+        // `Ray::is_traceable`, and each lane's key: the sign pattern of its
+        // direction and the dominant axis of its shear (`RayShear::new`'s
+        // choice, ties included), or none when a component is zero.
+        let mut traceable = [false; N];
+        let mut key = [u32::MAX; N];
+        for i in 0..N {
+            let finite = |x: f32| x.abs() < f32::INFINITY;
+            let (x, y, z) = (dir[0][i], dir[1][i], dir[2][i]);
+            traceable[i] = finite(org[0][i])
+                & finite(org[1][i])
+                & finite(org[2][i])
+                & finite(x)
+                & finite(y)
+                & finite(z)
+                & !((x == 0.0) & (y == 0.0) & (z == 0.0))
+                & (t_min[i] < t_max[i]);
+            let (ax, ay, az) = (x.abs(), y.abs(), z.abs());
+            let kz = if (ax >= ay) & (ax >= az) {
+                0
+            } else if ay >= az {
+                1
+            } else {
+                2
+            };
+            let signs = (x > 0.0) as u32 | ((y > 0.0) as u32) << 1 | ((z > 0.0) as u32) << 2;
+            let nonzero = (x != 0.0) & (y != 0.0) & (z != 0.0);
+            key[i] = if nonzero { signs | kz << 3 } else { u32::MAX };
+        }
+        let traceable = mask as u32 & mask_where(|i| traceable[i]);
         // The most common key among the traceable lanes.
-        let mut keys = [usize::MAX; N];
         let mut counts = [0u32; 24];
         for_each_lane(traceable, |i| {
-            if let Some(k) = lane_key(&rays[i]) {
-                keys[i] = k;
-                counts[k] += 1;
+            if let Some(c) = counts.get_mut(key[i] as usize) {
+                *c += 1;
             }
         });
         let (best, count) =
             counts.iter().enumerate().fold(
                 (0, 0),
-                |(bk, bc), (k, &c)| if c > bc { (k, c) } else { (bk, bc) },
+                |(bk, bc), (k, &c)| if c > bc { (k as u32, c) } else { (bk, bc) },
             );
         if count < MIN_PACKET_LANES {
             return (None, traceable as LaneMask);
         }
-        let members = traceable & mask_where(|i| keys[i] == best);
-        let single = traceable & !members;
-        (Some(self.prepare_packet(rays, members)), single as LaneMask)
+        let members = traceable & mask_where(|i| key[i] == best);
+        let single = (traceable & !members) as LaneMask;
+        let packet = self.prepare_packet(rays, members, best, &org, &dir, &t_min, &t_max);
+        (Some(packet), single)
     }
 
-    /// The packet of the lanes in `members`, which share their key: each
-    /// lane prepared exactly as the single-ray traversal prepares its ray.
-    fn prepare_packet<'a>(&self, rays: &'a [Ray; N], members: u32) -> Packet<'a> {
-        let lead = &rays[members.trailing_zeros() as usize];
-        let lead_shear = RayShear::new(lead);
+    /// The packet of the lanes in `members`, which share `key`: each lane
+    /// prepared with the single-ray traversal's operations (`prepare` in
+    /// traverse.rs, `Aabb::ray_slabs`, `RayShear::new`).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn prepare_packet<'a>(
+        &self,
+        rays: &'a [Ray; N],
+        members: u32,
+        key: u32,
+        org: &[Lanes; 3],
+        dir: &[Lanes; 3],
+        t_min: &Lanes,
+        t_max: &Lanes,
+    ) -> Packet<'a> {
+        let kz = (key >> 3) as usize;
+        let (mut kx, mut ky) = ((kz + 1) % 3, (kz + 2) % 3);
+        // `RayShear::new` keeps the winding when z points backwards.
+        if key & (1 << kz) == 0 {
+            std::mem::swap(&mut kx, &mut ky);
+        }
         let mut p = Packet {
-            rays,
-            mask: 0,
             t0: [0.0; N],
             t1: [0.0; N],
-            org: [[0.0; N]; 3],
+            org: *org,
             inv: [[0.0; N]; 3],
             tol: [0.0; N],
-            t_min: [0.0; N],
-            t_max: [0.0; N],
-            org_k: [[0.0; N]; 3],
+            t_min: *t_min,
+            t_max: *t_max,
+            org_k: [org[kx], org[ky], org[kz]],
             sx: [0.0; N],
             sy: [0.0; N],
             sz: [0.0; N],
-            k: [lead_shear.kx, lead_shear.ky, lead_shear.kz],
-            positive: [lead.dir.x > 0.0, lead.dir.y > 0.0, lead.dir.z > 0.0],
+            rays,
+            mask: 0,
+            k: [kx, ky, kz],
+            positive: [key & 1 != 0, key & 2 != 0, key & 4 != 0],
         };
-        let bounds = self.topo.bounds;
-        for_each_lane(members, |i| {
-            let ray = &rays[i];
-            let shear = RayShear::new(ray);
-            debug_assert_eq!(
-                [shear.kx, shear.ky, shear.kz],
-                p.k,
-                "a packet's lanes share the shear's axis order"
-            );
-            // As `NodeTree::prepare` in traverse.rs.
-            let inv = ray.dir.recip();
-            let Some((t0, t1)) = bounds.ray_interval(ray.origin, inv) else {
-                return;
-            };
-            let tol = TOL_REL * t0.abs().max(t1.abs());
-            let (t0, t1) = ((t0 - tol).max(ray.t_min), (t1 + tol).min(ray.t_max));
-            if !(t0 <= t1) {
-                return;
+        let (lo, hi) = (self.topo.bounds.min, self.topo.bounds.max);
+        let mut hit_box = [false; N];
+        for i in 0..N {
+            // `Aabb::ray_slabs`: slabs of every axis; an infinite inverse (a
+            // direction component too small to invert) is a slab test.
+            let mut t0 = f32::NEG_INFINITY;
+            let mut t1 = f32::INFINITY;
+            let mut outside = false;
+            for a in 0..3 {
+                let (o, inv) = (org[a][i], 1.0 / dir[a][i]);
+                p.inv[a][i] = inv;
+                let infinite = inv.abs() == f32::INFINITY;
+                let ta = (lo[a] - o) * inv;
+                let tb = (hi[a] - o) * inv;
+                #[allow(clippy::eq_op)]
+                let nan = (ta != ta) | (tb != tb);
+                outside |= if infinite {
+                    !((o >= lo[a]) & (o <= hi[a]))
+                } else {
+                    nan
+                };
+                t0 = if infinite { t0 } else { t0.max(ta.min(tb)) };
+                t1 = if infinite { t1 } else { t1.min(ta.max(tb)) };
             }
-            p.mask |= 1 << i;
+            // The crossing tolerance and the ray's own interval.
+            let tol = TOL_REL * t0.abs().max(t1.abs());
+            let (t0, t1) = ((t0 - tol).max(t_min[i]), (t1 + tol).min(t_max[i]));
+            hit_box[i] = !outside & (t0 <= t1);
             p.t0[i] = t0;
             p.t1[i] = t1;
-            for a in 0..3 {
-                p.org[a][i] = ray.origin[a];
-                p.inv[a][i] = inv[a];
-                p.org_k[a][i] = ray.origin[p.k[a]];
-            }
             p.tol[i] = tol;
-            p.t_min[i] = ray.t_min;
-            p.t_max[i] = ray.t_max;
-            p.sx[i] = shear.sx;
-            p.sy[i] = shear.sy;
-            p.sz[i] = shear.sz;
-        });
+            // The shear of the watertight test.
+            p.sx[i] = dir[kx][i] / dir[kz][i];
+            p.sy[i] = dir[ky][i] / dir[kz][i];
+            p.sz[i] = 1.0 / dir[kz][i];
+        }
+        p.mask = members & mask_where(|i| hit_box[i]);
         p
     }
 
     /// Closest-hit traversal of a packet, writing the hits of its lanes.
+    #[inline(always)]
     fn intersect_lanes(&self, p: &Packet<'_>, hits: &mut [Option<Hit>; N]) {
         let mut best = Best {
             t: [f32::INFINITY; N],
@@ -322,8 +567,7 @@ impl KdTree {
             v: [0.0; N],
         };
         let nodes = &self.topo.nodes;
-        let mut stack = [EMPTY_ENTRY; MAX_DEPTH + 1];
-        let mut sp = 0usize;
+        let mut stack = Stack::new();
         let mut cur = Entry {
             node: 0,
             mask: p.mask,
@@ -333,13 +577,15 @@ impl KdTree {
         loop {
             // Cull the lanes whose interval starts beyond their best hit.
             let m = cur.mask & mask_where(|i| cur.t0[i] <= best.t[i]);
-            if m != 0 {
+            if m != 0 && m.count_ones() <= DIVERGED_LANES {
+                // Too few lanes left for the packet to pay: each goes on alone.
+                for_each_lane(m, |i| self.lane_closest(p, i, &cur, &mut best));
+            } else if m != 0 {
                 let n = nodes[cur.node as usize];
                 if !n.is_leaf() {
                     if let Some(far) = p.step(&mut cur, m, n.axis(), n.split_pos(), n.right_child())
                     {
-                        stack[sp] = far;
-                        sp += 1;
+                        stack.push(far);
                     }
                     continue;
                 }
@@ -347,11 +593,10 @@ impl KdTree {
                     self.closest_in_triangle(p, prim, m, &mut best);
                 }
             }
-            if sp == 0 {
-                break;
+            match stack.pop() {
+                Some(next) => cur = next,
+                None => break,
             }
-            sp -= 1;
-            cur = stack[sp];
         }
         for_each_lane(p.mask, |i| {
             if best.prim[i] != u32::MAX {
@@ -366,10 +611,10 @@ impl KdTree {
     }
 
     /// Any-hit traversal of a packet: the mask of its occluded lanes.
+    #[inline(always)]
     fn occluded_lanes(&self, p: &Packet<'_>) -> u32 {
         let nodes = &self.topo.nodes;
-        let mut stack = [EMPTY_ENTRY; MAX_DEPTH + 1];
-        let mut sp = 0usize;
+        let mut stack = Stack::new();
         let mut occluded = 0u32;
         let mut cur = Entry {
             node: 0,
@@ -380,13 +625,20 @@ impl KdTree {
         loop {
             // A lane that has hit something is done.
             let m = cur.mask & !occluded;
-            if m != 0 {
+            if m != 0 && m.count_ones() <= DIVERGED_LANES {
+                // Too few lanes left for the packet to pay: each goes on alone.
+                for_each_lane(m, |i| {
+                    occluded |= (self.lane_occluded(p, i, &cur) as u32) << i
+                });
+                if occluded == p.mask {
+                    break;
+                }
+            } else if m != 0 {
                 let n = nodes[cur.node as usize];
                 if !n.is_leaf() {
                     if let Some(far) = p.step(&mut cur, m, n.axis(), n.split_pos(), n.right_child())
                     {
-                        stack[sp] = far;
-                        sp += 1;
+                        stack.push(far);
                     }
                     continue;
                 }
@@ -400,13 +652,99 @@ impl KdTree {
                     break;
                 }
             }
-            if sp == 0 {
-                break;
+            match stack.pop() {
+                Some(next) => cur = next,
+                None => break,
             }
-            sp -= 1;
-            cur = stack[sp];
         }
         occluded
+    }
+
+    /// Closest-hit traversal of the subtree of `from` by lane `i` alone:
+    /// the single-ray traversal (`NodeTree::intersect_with`) from that node
+    /// and the lane's interval there, keeping the lane's best hit. The lane
+    /// visits the subtree's cells in the order and with the intervals the
+    /// single ray would, so the answer stays the single ray's.
+    #[inline(always)]
+    fn lane_closest(&self, p: &Packet<'_>, i: usize, from: &Entry, best: &mut Best) {
+        let ray = &p.rays[i];
+        let shear = p.shear(i);
+        let nodes = &self.topo.nodes;
+        let mut stack = [(0u32, 0.0f32, 0.0f32); MAX_DEPTH + 1];
+        let mut sp = 0;
+        let (mut node, mut t0, mut t1) = (from.node, from.t0[i], from.t1[i]);
+        loop {
+            if t0 <= best.t[i] {
+                let n = nodes[node as usize];
+                if !n.is_leaf() {
+                    if let Some(far) = p.lane_step(i, node, &n, &mut t0, &mut t1, &mut node) {
+                        stack[sp] = far;
+                        sp += 1;
+                    }
+                    continue;
+                }
+                for &prim in self.topo.leaf_prims(&n) {
+                    let [a, b, c] = self.triangles[prim as usize];
+                    let Some(h) = intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max) else {
+                        continue;
+                    };
+                    let h = Hit {
+                        t: h.t,
+                        prim,
+                        u: h.u,
+                        v: h.v,
+                    };
+                    let current = Hit {
+                        t: best.t[i],
+                        prim: best.prim[i],
+                        u: best.u[i],
+                        v: best.v[i],
+                    };
+                    if best.prim[i] == u32::MAX || h.is_before(&current) {
+                        (best.t[i], best.prim[i], best.u[i], best.v[i]) = (h.t, prim, h.u, h.v);
+                    }
+                }
+            }
+            if sp == 0 {
+                return;
+            }
+            sp -= 1;
+            (node, t0, t1) = stack[sp];
+        }
+    }
+
+    /// Any-hit traversal of the subtree of `from` by lane `i` alone (the
+    /// single-ray `NodeTree::occluded_with` from that node).
+    #[inline(always)]
+    fn lane_occluded(&self, p: &Packet<'_>, i: usize, from: &Entry) -> bool {
+        let ray = &p.rays[i];
+        let shear = p.shear(i);
+        let nodes = &self.topo.nodes;
+        let mut stack = [(0u32, 0.0f32, 0.0f32); MAX_DEPTH + 1];
+        let mut sp = 0;
+        let (mut node, mut t0, mut t1) = (from.node, from.t0[i], from.t1[i]);
+        loop {
+            let n = nodes[node as usize];
+            if !n.is_leaf() {
+                if let Some(far) = p.lane_step(i, node, &n, &mut t0, &mut t1, &mut node) {
+                    stack[sp] = far;
+                    sp += 1;
+                }
+                continue;
+            }
+            let hit = self.topo.leaf_prims(&n).iter().any(|&prim| {
+                let [a, b, c] = self.triangles[prim as usize];
+                intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max).is_some()
+            });
+            if hit {
+                return true;
+            }
+            if sp == 0 {
+                return false;
+            }
+            sp -= 1;
+            (node, t0, t1) = stack[sp];
+        }
     }
 
     /// Tests triangle `prim` against the lanes of `m` and keeps each lane's
@@ -418,7 +756,7 @@ impl KdTree {
         if hit != 0 {
             let better = hit
                 & mask_where(|i| {
-                    lanes.t[i] < best.t[i] || (lanes.t[i] == best.t[i] && prim < best.prim[i])
+                    (lanes.t[i] < best.t[i]) | ((lanes.t[i] == best.t[i]) & (prim < best.prim[i]))
                 });
             if better != 0 {
                 for i in 0..N {
@@ -475,15 +813,16 @@ impl KdTree {
 }
 
 /// The watertight test of one triangle on all lanes.
+#[repr(C, align(32))]
 struct TriangleLanes {
+    t: Lanes,
+    u: Lanes,
+    v: Lanes,
     /// Lanes with a hit in `(t_min, t_max)` decided in `f32`.
     hit: u32,
     /// Lanes with an edge function exactly zero: to redo in scalar code
     /// (`hit` is clear for them).
     exact: u32,
-    t: Lanes,
-    u: Lanes,
-    v: Lanes,
 }
 
 impl Packet<'_> {
@@ -512,8 +851,8 @@ impl Packet<'_> {
         let enter_near = mask_where(|i| cur.t0[i] <= hi[i]);
         let enter_far = mask_where(|i| lo[i] <= cur.t1[i]);
         // Neither holds only through NaN, and then both children are
-        // visited over the whole interval: `min`/`max` with a NaN bound give
-        // just that below.
+        // visited over the whole interval: the narrowing below keeps the
+        // interval when the bound is NaN.
         let neither = !(enter_near | enter_far);
         let near_mask = m & (enter_near | neither);
         let far_mask = m & (enter_far | neither);
@@ -526,8 +865,8 @@ impl Packet<'_> {
                     t1: cur.t1,
                 };
                 for i in 0..N {
-                    far_entry.t0[i] = cur.t0[i].max(lo[i]);
-                    cur.t1[i] = cur.t1[i].min(hi[i]);
+                    far_entry.t0[i] = narrow_t0(cur.t0[i], lo[i]);
+                    cur.t1[i] = narrow_t1(cur.t1[i], hi[i]);
                 }
                 cur.node = near;
                 cur.mask = near_mask;
@@ -535,7 +874,7 @@ impl Packet<'_> {
             }
             (true, false) => {
                 for i in 0..N {
-                    cur.t1[i] = cur.t1[i].min(hi[i]);
+                    cur.t1[i] = narrow_t1(cur.t1[i], hi[i]);
                 }
                 cur.node = near;
                 cur.mask = near_mask;
@@ -543,7 +882,7 @@ impl Packet<'_> {
             }
             (false, true) => {
                 for i in 0..N {
-                    cur.t0[i] = cur.t0[i].max(lo[i]);
+                    cur.t0[i] = narrow_t0(cur.t0[i], lo[i]);
                 }
                 cur.node = far;
                 cur.mask = far_mask;
@@ -552,6 +891,70 @@ impl Packet<'_> {
             (false, false) => {
                 cur.mask = 0;
                 None
+            }
+        }
+    }
+
+    /// The shear of lane `i`, as `RayShear::new` makes it (the packet
+    /// computed the same values with the same operations).
+    #[inline(always)]
+    fn shear(&self, i: usize) -> RayShear {
+        RayShear {
+            origin: self.rays[i].origin,
+            kx: self.k[0],
+            ky: self.k[1],
+            kz: self.k[2],
+            sx: self.sx[i],
+            sy: self.sy[i],
+            sz: self.sz[i],
+        }
+    }
+
+    /// One inner node for lane `i` alone: the single-ray `Prepared::step`
+    /// for a direction component that is not zero (packet lanes have none).
+    /// Moves `(node, t0, t1)` to the child to enter and returns the one to
+    /// postpone.
+    #[inline(always)]
+    fn lane_step(
+        &self,
+        i: usize,
+        index: u32,
+        n: &Node,
+        t0: &mut f32,
+        t1: &mut f32,
+        node: &mut u32,
+    ) -> Option<(u32, f32, f32)> {
+        let axis = n.axis();
+        let (left, right) = (index + 1, n.right_child());
+        let (near, far) = if self.positive[axis] {
+            (left, right)
+        } else {
+            (right, left)
+        };
+        let tp = (n.split_pos() - self.org[axis][i]) * self.inv[axis][i];
+        let tol = self.tol[i];
+        let (enter_near, enter_far) = (*t0 <= tp + tol, tp - tol <= *t1);
+        match (enter_near, enter_far) {
+            (true, true) => {
+                let postponed = (far, t0.max(tp - tol), *t1);
+                *t1 = t1.min(tp + tol);
+                *node = near;
+                Some(postponed)
+            }
+            (true, false) => {
+                *t1 = t1.min(tp + tol);
+                *node = near;
+                None
+            }
+            (false, true) => {
+                *t0 = t0.max(tp - tol);
+                *node = far;
+                None
+            }
+            // Only through NaN: both children, whole interval.
+            (false, false) => {
+                *node = near;
+                Some((far, *t0, *t1))
             }
         }
     }
@@ -587,18 +990,17 @@ impl Packet<'_> {
             let u = cx * by - cy * bx;
             let v = ax * cy - ay * cx;
             let w = bx * ay - by * ax;
-            exact[i] = u == 0.0 || v == 0.0 || w == 0.0;
-            let outside = (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0);
+            // Bitwise `&` and `|`, not `&&` and `||`: no branch per lane.
+            exact[i] = (u == 0.0) | (v == 0.0) | (w == 0.0);
+            let outside = ((u < 0.0) | (v < 0.0) | (w < 0.0)) & ((u > 0.0) | (v > 0.0) | (w > 0.0));
             let det = u + v + w;
             let t_scaled = u * (self.sz[i] * az) + v * (self.sz[i] * bz) + w * (self.sz[i] * cz);
             let rcp = 1.0 / det;
             let t = t_scaled * rcp;
-            hit[i] = !exact[i]
-                && !outside
-                && det != 0.0
-                && !det.is_nan()
-                && t > self.t_min[i]
-                && t < self.t_max[i];
+            // `det == det`: not NaN.
+            #[allow(clippy::eq_op)]
+            let valid = (det != 0.0) & (det == det);
+            hit[i] = !exact[i] & !outside & valid & (t > self.t_min[i]) & (t < self.t_max[i]);
             out.t[i] = t;
             out.u[i] = v * rcp;
             out.v[i] = w * rcp;

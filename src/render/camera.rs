@@ -79,6 +79,24 @@ impl Camera {
         }
     }
 
+    /// `n` point lights for a standard view of `bounds`: the first is the
+    /// [standard light](Self::standard_light); the others are it turned
+    /// about the vertical axis through the box centre by multiples of
+    /// `360 / n` degrees. Each has intensity `1 / n`, so the total stays 1.
+    pub fn standard_lights(bounds: Aabb, n: usize) -> Vec<PointLight> {
+        let (c, _) = standard_center_radius(bounds);
+        let first = Camera::standard_light(bounds);
+        (0..n)
+            .map(|k| {
+                let turn = glam::Quat::from_rotation_y(std::f32::consts::TAU * k as f32 / n as f32);
+                PointLight {
+                    position: c + turn * (first.position - c),
+                    color: first.color / n as f32,
+                }
+            })
+            .collect()
+    }
+
     /// The primary ray through the centre of pixel `(x, y)` (y down).
     #[inline]
     pub fn primary_ray(&self, x: u32, y: u32) -> Ray {
@@ -88,19 +106,62 @@ impl Camera {
     /// The primary ray through the image point `(px, py)` in pixels.
     #[inline]
     pub fn ray_at(&self, px: f32, py: f32) -> Ray {
-        let h = (self.fov_y * 0.5).tan();
-        let aspect = self.width as f32 / self.height as f32;
-        let sx = (2.0 * px / self.width as f32 - 1.0) * h * aspect;
-        let sy = (1.0 - 2.0 * py / self.height as f32) * h;
-        Ray::new(
-            self.eye,
-            (self.forward + self.right * sx + self.up * sy).normalize(),
-        )
+        self.pixel_rays().ray_at(px, py)
+    }
+
+    /// The camera with its per-image constants worked out, for making many
+    /// primary rays: the same rays as [`Camera::ray_at`], bit for bit.
+    #[inline]
+    pub fn pixel_rays(&self) -> PixelRays {
+        PixelRays {
+            eye: self.eye,
+            forward: self.forward,
+            right: self.right,
+            up: self.up,
+            half_height: (self.fov_y * 0.5).tan(),
+            aspect: self.width as f32 / self.height as f32,
+            width: self.width as f32,
+            height: self.height as f32,
+        }
     }
 
     /// All primary rays, row by row.
     pub fn rays(&self) -> impl Iterator<Item = Ray> + '_ {
         (0..self.height).flat_map(move |y| (0..self.width).map(move |x| self.primary_ray(x, y)))
+    }
+}
+
+/// A camera's primary rays, with the field-of-view tangent and the aspect
+/// ratio computed once ([`Camera::pixel_rays`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PixelRays {
+    eye: Vec3,
+    forward: Vec3,
+    right: Vec3,
+    up: Vec3,
+    half_height: f32,
+    aspect: f32,
+    width: f32,
+    height: f32,
+}
+
+impl PixelRays {
+    /// The primary ray through the centre of pixel `(x, y)` (y down).
+    #[inline]
+    pub fn primary_ray(&self, x: u32, y: u32) -> Ray {
+        self.ray_at(x as f32 + 0.5, y as f32 + 0.5)
+    }
+
+    /// The primary ray through the image point `(px, py)` in pixels.
+    #[inline]
+    pub fn ray_at(&self, px: f32, py: f32) -> Ray {
+        let (h, aspect) = (self.half_height, self.aspect);
+        let sx = (2.0 * px / self.width - 1.0) * h * aspect;
+        let sy = (1.0 - 2.0 * py / self.height) * h;
+        Ray::new(
+            self.eye,
+            (self.forward + self.right * sx + self.up * sy).normalize(),
+        )
     }
 }
 

@@ -1,0 +1,387 @@
+//! What the renderer shades: a mesh with materials, per-corner shading
+//! normals and texture coordinates, textures and point lights.
+
+use glam::{Vec2, Vec3};
+
+use super::camera::PointLight;
+use super::texture::Texture;
+use crate::geometry::{Hit, Mesh, Ray};
+use crate::Error;
+
+/// The crease angle for derived normals: faces meeting at a sharper angle
+/// than this keep a hard edge.
+pub const DEFAULT_CREASE_DEGREES: f32 = 60.0;
+
+/// A surface's look: Lambert diffuse, a Blinn-Phong highlight and an
+/// optional mirror reflection (colours in linear RGB).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Material {
+    /// Its name (from the MTL file, or `default`).
+    pub name: String,
+    /// Diffuse colour (`Kd`), multiplied by the texture when there is one.
+    pub diffuse: Vec3,
+    /// Highlight colour (`Ks`).
+    pub specular: Vec3,
+    /// Highlight exponent (`Ns`), at least 1.
+    pub shininess: f32,
+    /// Weight of the mirror reflection; zero for a surface that reflects
+    /// nothing (then no reflection ray is traced).
+    pub reflectivity: Vec3,
+    /// Index of the diffuse texture (`map_Kd`) in the scene's textures.
+    pub diffuse_texture: Option<usize>,
+}
+
+impl Default for Material {
+    /// Light grey plastic: diffuse 0.8, a faint white highlight, no mirror.
+    fn default() -> Self {
+        Material {
+            name: "default".to_owned(),
+            diffuse: Vec3::splat(0.8),
+            specular: Vec3::splat(0.1),
+            shininess: 32.0,
+            reflectivity: Vec3::ZERO,
+            diffuse_texture: None,
+        }
+    }
+}
+
+impl Material {
+    /// True when the material traces reflection rays.
+    pub fn is_reflective(&self) -> bool {
+        self.reflectivity.max_element() > 0.0
+    }
+}
+
+/// The parts of a [`Scene`], checked by [`Scene::from_parts`].
+#[derive(Clone, Debug, Default)]
+pub struct SceneParts {
+    /// The geometry.
+    pub mesh: Mesh,
+    /// The materials; an empty list means one default material.
+    pub materials: Vec<Material>,
+    /// The material of each triangle (empty: material 0 everywhere).
+    pub triangle_materials: Vec<u32>,
+    /// Shading normals at the three corners of each triangle (need not be
+    /// unit length); `None` for flat shading.
+    pub normals: Option<Vec<[Vec3; 3]>>,
+    /// Texture coordinates at the three corners of each triangle; a corner
+    /// without coordinates is NaN. `None` when no triangle has any.
+    pub uvs: Option<Vec<[Vec2; 3]>>,
+    /// The textures that materials point to.
+    pub textures: Vec<Texture>,
+    /// The point lights.
+    pub lights: Vec<PointLight>,
+}
+
+/// A renderable scene. Triangle `i` of [`Scene::mesh`] is primitive `i` of a
+/// tree built over that mesh.
+#[derive(Clone, Debug, Default)]
+pub struct Scene {
+    mesh: Mesh,
+    materials: Vec<Material>,
+    triangle_materials: Vec<u32>,
+    normals: Option<Vec<[Vec3; 3]>>,
+    uvs: Option<Vec<[Vec2; 3]>>,
+    textures: Vec<Texture>,
+    /// The point lights; each hit sends one shadow ray to each of them.
+    pub lights: Vec<PointLight>,
+    reflective: bool,
+}
+
+/// What shading needs to know about a hit.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Surface {
+    /// The hit point, on the triangle.
+    pub position: Vec3,
+    /// Unit geometric normal, on the side the ray came from.
+    pub normal: Vec3,
+    /// Unit shading normal, on the same side as `normal`.
+    pub shading_normal: Vec3,
+    /// The triangle's material.
+    pub material: u32,
+    /// Texture coordinates, when the triangle has them.
+    pub uv: Option<Vec2>,
+}
+
+impl Scene {
+    /// A scene with nothing in it: renders the background.
+    pub fn empty() -> Scene {
+        Scene::from_mesh(Mesh::default())
+    }
+
+    /// A mesh in the default material, with smooth normals derived from
+    /// shared vertices ([`derive_normals`]), no textures and no light.
+    pub fn from_mesh(mesh: Mesh) -> Scene {
+        let normals = derive_normals(&mesh, DEFAULT_CREASE_DEGREES);
+        let parts = SceneParts {
+            mesh,
+            normals: Some(normals),
+            ..SceneParts::default()
+        };
+        Scene::from_parts(parts).expect("a mesh with derived normals is a valid scene")
+    }
+
+    /// A scene from its parts, checked: per-triangle arrays match the mesh,
+    /// material and texture indices are in range.
+    pub fn from_parts(parts: SceneParts) -> Result<Scene, Error> {
+        let SceneParts {
+            mesh,
+            mut materials,
+            triangle_materials,
+            normals,
+            uvs,
+            textures,
+            lights,
+        } = parts;
+        let n = mesh.len();
+        if materials.is_empty() {
+            materials.push(Material::default());
+        }
+        let check_len = |what: &str, len: usize| {
+            if len == n {
+                Ok(())
+            } else {
+                Err(Error::Geometry(format!(
+                    "{len} {what} for a mesh of {n} triangles"
+                )))
+            }
+        };
+        if !triangle_materials.is_empty() {
+            check_len("triangle materials", triangle_materials.len())?;
+        }
+        if let Some(normals) = &normals {
+            check_len("normal triples", normals.len())?;
+        }
+        if let Some(uvs) = &uvs {
+            check_len("texture coordinate triples", uvs.len())?;
+        }
+        if let Some((i, &m)) = triangle_materials
+            .iter()
+            .enumerate()
+            .find(|&(_, &m)| m as usize >= materials.len())
+        {
+            return Err(Error::Geometry(format!(
+                "triangle {i} has material {m}, but there are {} materials",
+                materials.len()
+            )));
+        }
+        if let Some(m) = materials
+            .iter()
+            .find(|m| m.diffuse_texture.is_some_and(|t| t >= textures.len()))
+        {
+            return Err(Error::Geometry(format!(
+                "material {} uses a texture that does not exist",
+                m.name
+            )));
+        }
+        let normals = normals.map(|mut normals| {
+            for corner in normals.iter_mut().flatten() {
+                *corner = corner.normalize_or_zero();
+            }
+            normals
+        });
+        // Reflection rays only where a triangle uses a reflective material.
+        let mut used = vec![false; materials.len()];
+        if triangle_materials.is_empty() {
+            used[0] = n > 0;
+        }
+        for &m in &triangle_materials {
+            used[m as usize] = true;
+        }
+        let reflective = materials
+            .iter()
+            .zip(used)
+            .any(|(m, used)| used && m.is_reflective());
+        Ok(Scene {
+            mesh,
+            materials,
+            triangle_materials,
+            normals,
+            uvs,
+            textures,
+            lights,
+            reflective,
+        })
+    }
+
+    /// The geometry (build the tree over this).
+    pub fn mesh(&self) -> &Mesh {
+        &self.mesh
+    }
+
+    /// The materials (at least one).
+    pub fn materials(&self) -> &[Material] {
+        &self.materials
+    }
+
+    /// The material index of triangle `prim`.
+    #[inline]
+    pub fn triangle_material(&self, prim: u32) -> u32 {
+        self.triangle_materials
+            .get(prim as usize)
+            .copied()
+            .unwrap_or(0)
+    }
+
+    /// The textures.
+    pub fn textures(&self) -> &[Texture] {
+        &self.textures
+    }
+
+    /// The per-corner shading normals, if any.
+    pub fn normals(&self) -> Option<&[[Vec3; 3]]> {
+        self.normals.as_deref()
+    }
+
+    /// The per-corner texture coordinates, if any.
+    pub fn uvs(&self) -> Option<&[[Vec2; 3]]> {
+        self.uvs.as_deref()
+    }
+
+    /// True when some triangle's material reflects: only then are
+    /// reflection rays traced.
+    pub fn has_reflective_material(&self) -> bool {
+        self.reflective
+    }
+
+    /// True when some material has a texture and some triangle has texture
+    /// coordinates: only then is a texture ever looked up.
+    pub fn has_textures(&self) -> bool {
+        self.uvs.is_some() && self.materials.iter().any(|m| m.diffuse_texture.is_some())
+    }
+
+    /// The surface at `hit` of `ray` on the triangle with corners
+    /// `[a, b, c]` (the tree's copy of triangle `hit.prim`, which the hit
+    /// test has just brought into cache).
+    #[inline]
+    pub(crate) fn surface(&self, ray: &Ray, hit: &Hit, [a, b, c]: [Vec3; 3]) -> Surface {
+        let prim = hit.prim as usize;
+        let (u, v) = (hit.u, hit.v);
+        let w = 1.0 - u - v;
+        let position = a * w + b * u + c * v;
+        let mut normal = (b - a).cross(c - a).normalize_or_zero();
+        if normal.dot(ray.dir) > 0.0 {
+            normal = -normal;
+        }
+        let shading_normal = match &self.normals {
+            Some(normals) => {
+                let [n0, n1, n2] = normals[prim];
+                let n = (n0 * w + n1 * u + n2 * v).normalize_or(normal);
+                if n.dot(normal) < 0.0 {
+                    -n
+                } else {
+                    n
+                }
+            }
+            None => normal,
+        };
+        let uv = self.uvs.as_ref().and_then(|uvs| {
+            let [t0, t1, t2] = uvs[prim];
+            let uv = t0 * w + t1 * u + t2 * v;
+            uv.is_finite().then_some(uv)
+        });
+        Surface {
+            position,
+            normal,
+            shading_normal,
+            material: self.triangle_material(hit.prim),
+            uv,
+        }
+    }
+}
+
+/// Smooth shading normals at the corners of every triangle: at each corner,
+/// the area-weighted sum of the normals of the triangles that share its
+/// vertex and meet this triangle at less than `crease_degrees` (so sharp
+/// edges stay sharp). A mesh whose triangles share no vertex gets its face
+/// normals.
+pub fn derive_normals(mesh: &Mesh, crease_degrees: f32) -> Vec<[Vec3; 3]> {
+    let (positions, triangles) = (mesh.positions(), mesh.triangles());
+    // Face normals: area-weighted and unit.
+    let weighted: Vec<Vec3> = (0..mesh.len())
+        .map(|i| {
+            let [a, b, c] = mesh.triangle(i);
+            (b - a).cross(c - a)
+        })
+        .collect();
+    let unit: Vec<Vec3> = weighted.iter().map(|n| n.normalize_or_zero()).collect();
+    // The triangles around each vertex (compressed rows).
+    let mut start = vec![0u32; positions.len() + 1];
+    for t in triangles {
+        for &v in t {
+            start[v as usize + 1] += 1;
+        }
+    }
+    for i in 0..positions.len() {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start.clone();
+    let mut around = vec![0u32; start[positions.len()] as usize];
+    for (f, t) in triangles.iter().enumerate() {
+        for &v in t {
+            around[fill[v as usize] as usize] = f as u32;
+            fill[v as usize] += 1;
+        }
+    }
+    let cos_crease = crease_degrees.to_radians().cos();
+    triangles
+        .iter()
+        .enumerate()
+        .map(|(f, t)| {
+            t.map(|v| {
+                let faces = &around[start[v as usize] as usize..start[v as usize + 1] as usize];
+                let sum: Vec3 = faces
+                    .iter()
+                    .filter(|&&g| unit[f].dot(unit[g as usize]) >= cos_crease)
+                    .map(|&g| weighted[g as usize])
+                    .sum();
+                sum.normalize_or(unit[f])
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn derived_normals_are_smooth_but_keep_creases() {
+        // A cube: every corner meets faces at 90 degrees, so all stay flat.
+        let cube = crate::generate::cube();
+        for (i, corners) in derive_normals(&cube, DEFAULT_CREASE_DEGREES)
+            .iter()
+            .enumerate()
+        {
+            let [a, b, c] = cube.triangle(i);
+            let face = (b - a).cross(c - a).normalize();
+            assert!(corners.iter().all(|n| n.dot(face) > 0.999), "triangle {i}");
+        }
+        // A sphere: corners point outward, away from the face normal.
+        let sphere = crate::generate::icosphere(2);
+        let normals = derive_normals(&sphere, DEFAULT_CREASE_DEGREES);
+        let t = sphere.triangles()[0];
+        for k in 0..3 {
+            let p = sphere.positions()[t[k] as usize].normalize();
+            assert!(normals[0][k].dot(p) > 0.99);
+        }
+    }
+
+    #[test]
+    fn parts_are_checked() {
+        let mesh = crate::generate::cube();
+        let bad = SceneParts {
+            triangle_materials: vec![3; mesh.len()],
+            mesh: mesh.clone(),
+            ..SceneParts::default()
+        };
+        assert!(Scene::from_parts(bad).is_err());
+        let bad = SceneParts {
+            uvs: Some(vec![]),
+            mesh,
+            ..SceneParts::default()
+        };
+        assert!(Scene::from_parts(bad).is_err());
+        assert!(!Scene::empty().has_reflective_material());
+    }
+}

@@ -1,0 +1,156 @@
+//! The command line on bad input: a clear message on stderr and a non-zero
+//! exit code, never a panic; a missing texture is only a warning.
+#![cfg(feature = "cli")]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn kdray(args: &[&std::ffi::OsStr]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_kdray"))
+        .args(args)
+        .env("RUST_BACKTRACE", "1")
+        .output()
+        .expect("the kdray binary runs")
+}
+
+fn render(model: &Path, out: &Path) -> Output {
+    kdray(&[
+        "render".as_ref(),
+        model.as_os_str(),
+        "-o".as_ref(),
+        out.as_os_str(),
+        "--width".as_ref(),
+        "48".as_ref(),
+        "--height".as_ref(),
+        "32".as_ref(),
+        "--threads".as_ref(),
+        "2".as_ref(),
+    ])
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("kdray-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// A failed run: exit code 1, one `kdray: error:` message naming `needle`,
+/// no panic, no backtrace.
+fn assert_fails_cleanly(out: &Output, needle: &str) {
+    let err = stderr(out);
+    assert_eq!(out.status.code(), Some(1), "stderr: {err}");
+    assert!(err.starts_with("kdray: error: "), "stderr: {err}");
+    assert!(
+        err.contains(needle),
+        "stderr should mention {needle:?}: {err}"
+    );
+    assert!(
+        !err.contains("panicked") && !err.contains("backtrace"),
+        "stderr: {err}"
+    );
+}
+
+#[test]
+fn missing_file_is_an_error() {
+    let dir = scratch("missing");
+    let model = dir.join("no-such-model.obj");
+    let out = render(&model, &dir.join("out.png"));
+    assert_fails_cleanly(&out, "no-such-model.obj");
+    assert!(stderr(&out).contains("No such file"), "{}", stderr(&out));
+}
+
+#[test]
+fn directory_is_an_error() {
+    let dir = scratch("directory");
+    let out = render(&dir, &dir.join("out.png"));
+    assert_fails_cleanly(&out, &dir.display().to_string());
+    assert!(
+        stderr(&out).to_lowercase().contains("directory"),
+        "{}",
+        stderr(&out)
+    );
+}
+
+#[test]
+fn truncated_obj_is_an_error_with_the_line() {
+    let dir = scratch("truncated");
+    let text = std::fs::read_to_string("../shared/data/spot/spot.obj").unwrap();
+    // Cut inside the first face line, after its second vertex.
+    let face = text.find("\nf ").unwrap() + 1;
+    let second = face + text[face..].match_indices(' ').nth(2).unwrap().0;
+    let line = text[..face].lines().count() + 1;
+    let model = dir.join("cut.obj");
+    std::fs::write(&model, &text[..second]).unwrap();
+    let out = render(&model, &dir.join("out.png"));
+    assert_fails_cleanly(&out, &format!("cut.obj:{line}:"));
+    // Cut inside a vertex line.
+    let model = dir.join("cut-vertex.obj");
+    let v = text.find("\nv ").unwrap() + 6;
+    std::fs::write(&model, format!("{}\nf 1 2 3\n", &text[..v])).unwrap();
+    let out = render(&model, &dir.join("out.png"));
+    assert_fails_cleanly(&out, "cut-vertex.obj:");
+}
+
+#[test]
+fn missing_texture_is_a_warning() {
+    let dir = scratch("texture");
+    for file in ["spot.obj", "spot.mtl"] {
+        std::fs::copy(Path::new("../shared/data/spot").join(file), dir.join(file)).unwrap();
+    }
+    let png = dir.join("out.png");
+    let out = render(&dir.join("spot.obj"), &png);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(0), "stderr: {err}");
+    assert!(
+        err.starts_with("kdray: warning: ") && err.contains("spot_texture.png"),
+        "{err}"
+    );
+    assert!(png.exists());
+}
+
+#[test]
+fn stats_report_times_and_counters() {
+    let dir = scratch("stats");
+    let out = kdray(&[
+        "render".as_ref(),
+        "../shared/data/spot/spot.obj".as_ref(),
+        "-o".as_ref(),
+        dir.join("spot.png").as_os_str(),
+        "--width".as_ref(),
+        "64".as_ref(),
+        "--height".as_ref(),
+        "64".as_ref(),
+        "--lights".as_ref(),
+        "0".as_ref(),
+        "--stats".as_ref(),
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    for key in [
+        "build",
+        "render",
+        "Mrays/s",
+        "primary    4096",
+        "shadow     0",
+        "reflection 0",
+        "textures",
+    ] {
+        assert!(text.contains(key), "no {key:?} in {text}");
+    }
+}
+
+#[test]
+fn bad_flags_are_usage_errors() {
+    let out = kdray(&[
+        "render".as_ref(),
+        "x.obj".as_ref(),
+        "--width".as_ref(),
+        "0".as_ref(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(!stderr(&out).contains("panicked"));
+}
