@@ -85,3 +85,15 @@ fn bad_input_is_an_error() {
     tree.validate(&empty).unwrap();
     assert!(tree.intersect(&Ray::new(Vec3::ZERO, Vec3::X)).is_none());
 }
+
+#[test]
+fn protocol_subdivision_gives_the_protocol_counts() {
+    let bunny = load_shared("stanford-bunny.obj");
+    assert_eq!(bunny.len(), 69_451);
+    let big = generate::subdivide_midpoint(&bunny, 2);
+    assert_eq!(big.len(), 1_111_216);
+    // Shared midpoints are welded: a closed sphere stays closed, V - E + F = 2.
+    let sphere = generate::subdivide_midpoint(&generate::icosphere(1), 2);
+    let (v, f) = (sphere.positions().len() as i64, sphere.len() as i64);
+    assert_eq!(v - 3 * f / 2 + f, 2);
+}
