@@ -220,3 +220,27 @@ fn kdtree_and_builder_are_send_and_sync() {
     send_sync::<Builder>();
     send_sync::<kdray::runtime::WorkerPool>();
 }
+
+#[test]
+fn mtl_colour_with_too_few_numbers_is_a_warning_not_a_panic() {
+    // Found by the `obj` fuzz target: tobj 4.0.5 unwraps in `parse_float3`.
+    let dir = std::env::temp_dir().join(format!("kdray-short-kd-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("m.mtl"), "newmtl a\nKd 1 0\n").unwrap();
+    std::fs::write(
+        dir.join("m.obj"),
+        "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n",
+    )
+    .unwrap();
+    let loaded = kdray::scene::obj::load_scene(dir.join("m.obj")).unwrap();
+    assert_eq!(loaded.scene.mesh().len(), 1);
+    assert!(
+        loaded
+            .warnings
+            .iter()
+            .any(|w| w.message.contains("three numbers")),
+        "{:?}",
+        loaded.warnings
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -308,6 +308,17 @@ fn load_mtl(file: &Path, warnings: &mut Vec<Warning>) -> tobj::MTLLoadResult {
             return Err(tobj::LoadError::OpenFileFailed);
         }
     };
+    // tobj 4 panics on a colour line with fewer than three numbers: refuse
+    // such a file here, with its line, instead of handing it over.
+    if let Some(line) = short_colour_line(&bytes) {
+        warnings.push(Warning {
+            path: file.to_path_buf(),
+            message: format!(
+                "line {line}: a colour needs three numbers; its materials are replaced by the default"
+            ),
+        });
+        return Err(tobj::LoadError::MaterialParseError);
+    }
     let mut reader = LineCounter::new(&bytes);
     let loaded = tobj::load_mtl_buf(&mut reader);
     if let Err(e) = &loaded {
@@ -320,6 +331,22 @@ fn load_mtl(file: &Path, warnings: &mut Vec<Warning>) -> tobj::MTLLoadResult {
         });
     }
     loaded
+}
+
+/// The first line (1-based) of an MTL file that gives `Ka`, `Kd`, `Ks` or
+/// `Ke` fewer than three numbers (found by fuzzing: tobj unwraps there).
+fn short_colour_line(bytes: &[u8]) -> Option<usize> {
+    let text = String::from_utf8_lossy(bytes);
+    text.split('\n')
+        .position(|line| {
+            let mut words = line.split_whitespace();
+            if !matches!(words.next(), Some("Ka" | "Kd" | "Ks" | "Ke")) {
+                return false;
+            }
+            let values: Vec<&str> = words.take(3).collect();
+            values.len() < 3
+        })
+        .map(|i| i + 1)
 }
 
 /// The error for a tobj failure, with the line it stopped at when the error
