@@ -101,9 +101,9 @@ pub fn intersect_triangle(
         let (ax, ay, bx, by, cx, cy) = (
             ax as f64, ay as f64, bx as f64, by as f64, cx as f64, cy as f64,
         );
-        u = (cx * by - cy * bx) as f32;
-        v = (ax * cy - ay * cx) as f32;
-        w = (bx * ay - by * ax) as f32;
+        u = narrow_keeping_sign(cx * by - cy * bx);
+        v = narrow_keeping_sign(ax * cy - ay * cx);
+        w = narrow_keeping_sign(bx * ay - by * ax);
     }
     // Outside when the signs differ.
     if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
@@ -128,6 +128,19 @@ pub fn intersect_triangle(
         u: v * rcp,
         v: w * rcp,
     })
+}
+
+/// An edge function computed in `f64`, as an `f32` with its sign: one too
+/// small for an `f32` becomes the smallest denormal of its sign, not zero,
+/// which would put the ray on an edge that it misses.
+#[inline]
+fn narrow_keeping_sign(x: f64) -> f32 {
+    let narrow = x as f32;
+    if narrow == 0.0 && x != 0.0 {
+        f32::from_bits(1).copysign(x.signum() as f32)
+    } else {
+        narrow
+    }
 }
 
 #[cfg(test)]
@@ -169,6 +182,19 @@ mod tests {
         assert!(hit(Vec3::new(0.5, 0.0, 1.0), Vec3::NEG_Z, flat).is_none());
         // In the triangle's plane: no hit.
         assert!(hit(Vec3::new(-1.0, 0.2, 0.0), Vec3::X, TRI).is_none());
+    }
+
+    #[test]
+    fn edge_functions_below_f32_range_keep_their_sign() {
+        // The ray passes 6e-45 beside the vertex (6e-45, 0, 0): the f64 edge
+        // functions are about -4e-59 and 1.5e-84, both zero as f32 (found by
+        // the `build_tree` fuzz target).
+        let tri = [
+            Vec3::new(3.852331e-34, 2.8038525e-39, 2.755065e-40),
+            Vec3::new(1.1529215e18, 0.0, 7.105427e-15),
+            Vec3::new(f32::from_bits(4), 0.0, 0.0),
+        ];
+        assert!(hit(Vec3::new(0.0, -1.1529215e18, 0.0), Vec3::Y, tri).is_none());
     }
 
     #[test]
