@@ -158,32 +158,8 @@ impl Aabb {
     /// `dir` that are zero are handled: the slab then holds every `t` or none.
     #[inline]
     pub fn ray_interval(&self, origin: Vec3, inv_dir: Vec3) -> Option<(f32, f32)> {
-        let mut t0 = f32::NEG_INFINITY;
-        let mut t1 = f32::INFINITY;
-        for a in 0..3 {
-            let (o, inv) = (origin[a], inv_dir[a]);
-            if inv.is_infinite() {
-                // A direction component of 0 or -0: inside the slab or never.
-                if o < self.min[a] || o > self.max[a] {
-                    return None;
-                }
-                continue;
-            }
-            let ta = (self.min[a] - o) * inv;
-            let tb = (self.max[a] - o) * inv;
-            if ta.is_nan() || tb.is_nan() {
-                return None;
-            }
-            let (near, far) = if ta <= tb { (ta, tb) } else { (tb, ta) };
-            t0 = t0.max(near);
-            t1 = t1.min(far);
-        }
         // NaN (from a NaN ray) fails this comparison and misses.
-        if t0 <= t1 {
-            Some((t0, t1))
-        } else {
-            None
-        }
+        self.ray_slabs(origin, inv_dir).filter(|&(t0, t1)| t0 <= t1)
     }
 
     /// Like [`Aabb::ray_interval`] but without the final `t0 <= t1` check:
