@@ -185,6 +185,8 @@ mod tests {
     }
 
     #[test]
+    // The fuzzer's coordinates, denormals included, exactly as it found them.
+    #[allow(clippy::excessive_precision)]
     fn edge_functions_below_f32_range_keep_their_sign() {
         // The ray passes 6e-45 beside the vertex (6e-45, 0, 0): the f64 edge
         // functions are about -4e-59 and 1.5e-84, both zero as f32 (found by
