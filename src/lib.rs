@@ -24,7 +24,6 @@ pub mod generate;
 pub mod geometry;
 pub mod kdtree;
 pub mod render;
-#[cfg(feature = "obj")]
 pub mod scene;
 #[cfg(feature = "proptest")]
 pub mod testing;

@@ -1,3 +1,5 @@
-//! Scenes: OBJ loading.
+//! Scenes: OBJ loading (feature `obj`), animation sources, static and
+//! dynamic parts, and instances.
 
+#[cfg(feature = "obj")]
 pub mod obj;
