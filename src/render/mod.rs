@@ -36,6 +36,7 @@ mod frame;
 mod renderer;
 mod scene;
 mod texture;
+mod traceable;
 
 pub use camera::{Camera, PixelRays, PointLight};
 pub use frame::{Frame, RayCounts};
@@ -45,3 +46,4 @@ pub use renderer::{
 };
 pub use scene::{derive_normals, Material, Scene, SceneParts, DEFAULT_CREASE_DEGREES};
 pub use texture::Texture;
+pub use traceable::{Layers, Traceable};

@@ -11,10 +11,11 @@ use super::camera::Camera;
 use super::color::encode_rgb8;
 use super::frame::{Frame, RayCounts};
 use super::scene::{Scene, Surface};
+use super::traceable::{for_lanes as lanes, Traceable};
 use crate::geometry::{Hit, Ray};
 use crate::kdtree::packet::{LaneMask, PACKET_LANES};
 use crate::runtime::{TaskPool, WorkerPool};
-use crate::{Error, KdTree};
+use crate::Error;
 
 /// The side of a tile, in pixels: a tile is one task.
 pub const TILE_SIZE: u32 = 16;
@@ -135,17 +136,20 @@ impl Renderer {
     }
 
     /// Render one frame of `scene`, whose mesh `tree` was built over, seen
-    /// by `camera` (its size is the frame's).
-    pub fn render(
+    /// by `camera` (its size is the frame's). `tree` is a [`KdTree`](crate::KdTree) or
+    /// anything else [`Traceable`] whose primitive `i` is the scene's
+    /// triangle `i`: [`Layers`](super::Layers) of a static and a dynamic tree,
+    /// say, over the scene that merges their meshes.
+    pub fn render<T: Traceable + ?Sized>(
         &mut self,
-        tree: &KdTree,
+        tree: &T,
         scene: &Scene,
         camera: &Camera,
     ) -> Result<Frame, Error> {
-        if tree.triangles().len() != scene.mesh().len() {
+        if tree.prim_count() != scene.mesh().len() {
             return Err(Error::Geometry(format!(
                 "the tree holds {} triangles but the scene has {}",
-                tree.triangles().len(),
+                tree.prim_count(),
                 scene.mesh().len()
             )));
         }
@@ -247,8 +251,8 @@ struct Shade {
 }
 
 /// One frame's tracing context, shared by all tiles.
-struct Tracer<'a> {
-    tree: &'a KdTree,
+struct Tracer<'a, T: ?Sized> {
+    tree: &'a T,
     scene: &'a Scene,
     settings: &'a RenderSettings,
     /// The scene's size, for the surface offset of secondary rays.
@@ -261,18 +265,8 @@ struct Tracer<'a> {
 
 const LANES: usize = PACKET_LANES;
 
-/// Calls `f` for every lane set in `mask`.
-#[inline]
-fn lanes(mask: LaneMask, mut f: impl FnMut(usize)) {
-    let mut m = mask;
-    while m != 0 {
-        f(m.trailing_zeros() as usize);
-        m &= m - 1;
-    }
-}
-
-impl<'a> Tracer<'a> {
-    fn new(tree: &'a KdTree, scene: &'a Scene, settings: &'a RenderSettings) -> Tracer<'a> {
+impl<'a, T: Traceable + ?Sized> Tracer<'a, T> {
+    fn new(tree: &'a T, scene: &'a Scene, settings: &'a RenderSettings) -> Tracer<'a, T> {
         // The tree's root box is the scene's, without a pass over the mesh.
         let bounds = tree.bounds();
         let scale = if bounds.is_empty() {
@@ -359,9 +353,9 @@ impl<'a> Tracer<'a> {
                 return;
             };
             let ray = &rays[i];
-            let surface = self
-                .scene
-                .surface(ray, hit, self.tree.triangles()[hit.prim as usize]);
+            let surface =
+                self.scene
+                    .surface(ray, hit, self.scene.mesh().triangle(hit.prim as usize));
             let material = &materials[surface.material as usize];
             let mut albedo = material.diffuse;
             if self.textures {

@@ -4,9 +4,9 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use kdray::kdtree::BruteForce;
-use kdray::render::Camera;
+use kdray::render::{Camera, Traceable};
 use kdray::runtime::WorkerPool;
-use kdray::{Hit, KdTree, Mesh, Ray};
+use kdray::{Hit, Mesh, Ray};
 use parking_lot::Mutex;
 
 /// The shared test meshes, relative to the package root.
@@ -47,13 +47,24 @@ pub fn same_hit(a: Option<Hit>, b: Option<Hit>) -> bool {
 
 /// Check `tree` against the brute-force loop on every ray (closest hit and
 /// any hit); panics with the first disagreement and the count.
-pub fn assert_matches_brute_force(what: &str, mesh: &Mesh, tree: &KdTree, rays: &[Ray]) {
+pub fn assert_matches_brute_force<T: Traceable + ?Sized>(
+    what: &str,
+    mesh: &Mesh,
+    tree: &T,
+    rays: &[Ray],
+) {
     assert_all_match_brute_force(what, mesh, &[tree], rays);
 }
 
-/// [`assert_matches_brute_force`] for several trees of one mesh, with one
+/// [`assert_matches_brute_force`] for several trees of one mesh (or
+/// anything else traceable whose primitives are its triangles), with one
 /// brute-force answer per ray.
-pub fn assert_all_match_brute_force(what: &str, mesh: &Mesh, trees: &[&KdTree], rays: &[Ray]) {
+pub fn assert_all_match_brute_force<T: Traceable + ?Sized>(
+    what: &str,
+    mesh: &Mesh,
+    trees: &[&T],
+    rays: &[Ray],
+) {
     let reference = BruteForce::new(mesh);
     let pool = WorkerPool::new(0).unwrap();
     let bad = AtomicUsize::new(0);
