@@ -86,6 +86,9 @@ pub struct Scene {
     /// The point lights; each hit sends one shadow ray to each of them.
     pub lights: Vec<PointLight>,
     reflective: bool,
+    /// The crease angle when the normals are derived from the positions
+    /// (and so follow them when they move), with the adjacency reused.
+    derived: Option<(f32, NormalDeriver)>,
 }
 
 /// What shading needs to know about a hit.
@@ -112,13 +115,38 @@ impl Scene {
     /// A mesh in the default material, with smooth normals derived from
     /// shared vertices ([`derive_normals`]), no textures and no light.
     pub fn from_mesh(mesh: Mesh) -> Scene {
-        let normals = derive_normals(&mesh, DEFAULT_CREASE_DEGREES);
         let parts = SceneParts {
             mesh,
-            normals: Some(normals),
             ..SceneParts::default()
         };
-        Scene::from_parts(parts).expect("a mesh with derived normals is a valid scene")
+        Scene::from_parts(parts)
+            .expect("a mesh alone is a valid scene")
+            .with_derived_normals(DEFAULT_CREASE_DEGREES)
+    }
+
+    /// The scene with smooth normals derived from its positions
+    /// ([`derive_normals`]) in place of any it had; they are derived again
+    /// whenever the positions change ([`Scene::set_positions`]).
+    pub fn with_derived_normals(mut self, crease_degrees: f32) -> Scene {
+        let mut deriver = NormalDeriver::new(&self.mesh);
+        let mut normals = vec![[Vec3::ZERO; 3]; self.mesh.len()];
+        deriver.derive(&self.mesh, crease_degrees, &mut normals);
+        self.normals = Some(normals);
+        self.derived = Some((crease_degrees, deriver));
+        self
+    }
+
+    /// Move the vertices (one frame of an animation): the topology, the
+    /// materials and the texture coordinates stay. Derived normals are
+    /// derived again, with no allocation; normals given in [`SceneParts`]
+    /// are kept as they are. Fails, changing nothing, when the count differs
+    /// from the mesh's or a coordinate is not finite.
+    pub fn set_positions(&mut self, positions: &[Vec3]) -> Result<(), Error> {
+        self.mesh.set_positions(positions)?;
+        if let (Some((crease, deriver)), Some(normals)) = (&mut self.derived, &mut self.normals) {
+            deriver.derive(&self.mesh, *crease, normals);
+        }
+        Ok(())
     }
 
     /// A scene from its parts, checked: per-triangle arrays match the mesh,
@@ -201,7 +229,21 @@ impl Scene {
             textures,
             lights,
             reflective,
+            derived: None,
         })
+    }
+
+    /// Take the scene apart (derived normals come out as given ones).
+    pub fn into_parts(self) -> SceneParts {
+        SceneParts {
+            mesh: self.mesh,
+            materials: self.materials,
+            triangle_materials: self.triangle_materials,
+            normals: self.normals,
+            uvs: self.uvs,
+            textures: self.textures,
+            lights: self.lights,
+        }
     }
 
     /// The geometry (build the tree over this).
@@ -251,8 +293,7 @@ impl Scene {
     }
 
     /// The surface at `hit` of `ray` on the triangle with corners
-    /// `[a, b, c]` (the tree's copy of triangle `hit.prim`, which the hit
-    /// test has just brought into cache).
+    /// `[a, b, c]` (triangle `hit.prim` of the mesh).
     #[inline]
     pub(crate) fn surface(&self, ray: &Ray, hit: &Hit, [a, b, c]: [Vec3; 3]) -> Surface {
         let prim = hit.prim as usize;
@@ -296,39 +337,64 @@ impl Scene {
 /// edges stay sharp). A mesh whose triangles share no vertex gets its face
 /// normals.
 pub fn derive_normals(mesh: &Mesh, crease_degrees: f32) -> Vec<[Vec3; 3]> {
-    let (positions, triangles) = (mesh.positions(), mesh.triangles());
-    // Face normals: area-weighted and unit.
-    let weighted: Vec<Vec3> = (0..mesh.len())
-        .map(|i| {
+    let mut normals = vec![[Vec3::ZERO; 3]; mesh.len()];
+    NormalDeriver::new(mesh).derive(mesh, crease_degrees, &mut normals);
+    normals
+}
+
+/// What deriving normals needs besides the positions: the triangles around
+/// each vertex (compressed rows), which depend only on the topology, and
+/// room for the face normals; kept so that a moving mesh is shaded again
+/// without an allocation.
+#[derive(Clone, Debug, Default)]
+struct NormalDeriver {
+    start: Vec<u32>,
+    around: Vec<u32>,
+    weighted: Vec<Vec3>,
+    unit: Vec<Vec3>,
+}
+
+impl NormalDeriver {
+    fn new(mesh: &Mesh) -> NormalDeriver {
+        let (positions, triangles) = (mesh.positions(), mesh.triangles());
+        let mut start = vec![0u32; positions.len() + 1];
+        for t in triangles {
+            for &v in t {
+                start[v as usize + 1] += 1;
+            }
+        }
+        for i in 0..positions.len() {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut around = vec![0u32; start[positions.len()] as usize];
+        for (f, t) in triangles.iter().enumerate() {
+            for &v in t {
+                around[fill[v as usize] as usize] = f as u32;
+                fill[v as usize] += 1;
+            }
+        }
+        NormalDeriver {
+            start,
+            around,
+            weighted: vec![Vec3::ZERO; mesh.len()],
+            unit: vec![Vec3::ZERO; mesh.len()],
+        }
+    }
+
+    /// The corner normals of `mesh` (of the topology this was made for).
+    fn derive(&mut self, mesh: &Mesh, crease_degrees: f32, out: &mut [[Vec3; 3]]) {
+        // Face normals: area-weighted and unit.
+        for (i, (weighted, unit)) in self.weighted.iter_mut().zip(&mut self.unit).enumerate() {
             let [a, b, c] = mesh.triangle(i);
-            (b - a).cross(c - a)
-        })
-        .collect();
-    let unit: Vec<Vec3> = weighted.iter().map(|n| n.normalize_or_zero()).collect();
-    // The triangles around each vertex (compressed rows).
-    let mut start = vec![0u32; positions.len() + 1];
-    for t in triangles {
-        for &v in t {
-            start[v as usize + 1] += 1;
+            *weighted = (b - a).cross(c - a);
+            *unit = weighted.normalize_or_zero();
         }
-    }
-    for i in 0..positions.len() {
-        start[i + 1] += start[i];
-    }
-    let mut fill = start.clone();
-    let mut around = vec![0u32; start[positions.len()] as usize];
-    for (f, t) in triangles.iter().enumerate() {
-        for &v in t {
-            around[fill[v as usize] as usize] = f as u32;
-            fill[v as usize] += 1;
-        }
-    }
-    let cos_crease = crease_degrees.to_radians().cos();
-    triangles
-        .iter()
-        .enumerate()
-        .map(|(f, t)| {
-            t.map(|v| {
+        let cos_crease = crease_degrees.to_radians().cos();
+        let (start, around) = (&self.start, &self.around);
+        let (weighted, unit) = (&self.weighted, &self.unit);
+        for (f, (t, corners)) in mesh.triangles().iter().zip(out).enumerate() {
+            *corners = t.map(|v| {
                 let faces = &around[start[v as usize] as usize..start[v as usize + 1] as usize];
                 let sum: Vec3 = faces
                     .iter()
@@ -336,9 +402,9 @@ pub fn derive_normals(mesh: &Mesh, crease_degrees: f32) -> Vec<[Vec3; 3]> {
                     .map(|&g| weighted[g as usize])
                     .sum();
                 sum.normalize_or(unit[f])
-            })
-        })
-        .collect()
+            });
+        }
+    }
 }
 
 #[cfg(test)]
