@@ -1,0 +1,317 @@
+//! The built-in scene, made in code so that it needs no file: a hall
+//! (a checkered floor, walls, a mirror, two rows of columns: about 44,000
+//! static triangles) around moving parts that are rebuilt every frame (a
+//! rippling pool and a twisting tower), lit by two lights.
+//!
+//! ```
+//! let mut demo = kdray::scene::demo::default_scene()?;
+//! assert!(demo.static_mesh().len() > 20_000);
+//! demo.set_time(0.5)?;
+//! demo.rebuild(&kdray::build::Builder::new(kdray::build::BuildConfig::default()))?;
+//! # Ok::<(), kdray::Error>(())
+//! ```
+
+use glam::{Vec2, Vec3};
+
+use super::animation::{Deform, Deformer};
+use super::dynamic::{DynamicPart, DynamicScene};
+use crate::geometry::Mesh;
+use crate::render::{Camera, Material, PointLight, SceneParts, Texture};
+use crate::Error;
+
+/// The camera of the built-in scene at `width` x `height`.
+pub fn default_camera(width: u32, height: u32) -> Camera {
+    Camera::look_at(
+        Vec3::new(0.0, 7.5, 19.0),
+        Vec3::new(0.0, 1.8, -3.0),
+        Vec3::Y,
+        50.0,
+        width,
+        height,
+    )
+}
+
+/// The built-in scene at time 0, its trees not yet built.
+pub fn default_scene() -> Result<DynamicScene, Error> {
+    DynamicScene::new(hall()?, moving_parts()?)
+}
+
+/// Every triangle of the built-in scene at time 0 as one mesh (static
+/// first): the scene's geometry for benchmarks of a single build.
+pub fn default_mesh() -> Result<Mesh, Error> {
+    let parts = moving_parts()?;
+    let hall = hall()?;
+    let mut meshes = vec![&hall.mesh];
+    meshes.extend(parts.iter().map(|p| p.animation.rest()));
+    Ok(crate::generate::merged(&meshes))
+}
+
+/// Material indices of the hall.
+const FLOOR: u32 = 0;
+const WALL: u32 = 1;
+const MIRROR: u32 = 2;
+const COLUMN: u32 = 3;
+
+/// The static hall: floor, two walls, a mirror and eight columns.
+fn hall() -> Result<SceneParts, Error> {
+    let mut shapes = Shapes::default();
+    // The floor, its texture repeating every 4 m.
+    shapes.grid(
+        Vec3::new(-16.0, 0.0, 16.0),
+        Vec3::new(32.0, 0.0, 0.0),
+        Vec3::new(0.0, 0.0, -32.0),
+        [96, 96],
+        8.0,
+        FLOOR,
+    );
+    // The back and left walls, and a mirror on the back one.
+    let up = Vec3::new(0.0, 10.0, 0.0);
+    shapes.grid(
+        Vec3::new(-16.0, 0.0, -16.0),
+        Vec3::new(32.0, 0.0, 0.0),
+        up,
+        [24, 8],
+        0.0,
+        WALL,
+    );
+    shapes.grid(
+        Vec3::new(-16.0, 0.0, 16.0),
+        Vec3::new(0.0, 0.0, -32.0),
+        up,
+        [24, 8],
+        0.0,
+        WALL,
+    );
+    shapes.grid(
+        Vec3::new(-6.0, 1.0, -15.9),
+        Vec3::new(12.0, 0.0, 0.0),
+        Vec3::new(0.0, 6.0, 0.0),
+        [4, 2],
+        0.0,
+        MIRROR,
+    );
+    // Two rows of columns.
+    for x in [-12.0, 12.0] {
+        for z in [-12.0, -4.0, 4.0, 12.0] {
+            shapes.cylinder(Vec3::new(x, 0.0, z), 0.6, 10.0, [64, 24], COLUMN);
+        }
+    }
+    let shapes = shapes.finish()?;
+    let tile = |l: f32| 0.04 + 0.5 * l;
+    let checker = (0..64 * 64)
+        .map(|i| {
+            let (x, y) = (i % 64 / 8, i / 64 / 8);
+            if (x + y) % 2 == 0 {
+                Vec3::new(tile(0.9), tile(0.86), tile(0.78))
+            } else {
+                Vec3::new(0.08, 0.09, 0.11)
+            }
+        })
+        .collect();
+    let materials = vec![
+        Material {
+            name: "floor".into(),
+            diffuse: Vec3::ONE,
+            diffuse_texture: Some(0),
+            ..Material::default()
+        },
+        Material {
+            name: "wall".into(),
+            diffuse: Vec3::new(0.62, 0.58, 0.52),
+            ..Material::default()
+        },
+        Material {
+            name: "mirror".into(),
+            diffuse: Vec3::splat(0.05),
+            specular: Vec3::splat(0.3),
+            shininess: 200.0,
+            reflectivity: Vec3::splat(0.8),
+            ..Material::default()
+        },
+        Material {
+            name: "column".into(),
+            diffuse: Vec3::new(0.75, 0.72, 0.66),
+            specular: Vec3::splat(0.25),
+            shininess: 40.0,
+            ..Material::default()
+        },
+    ];
+    let lights = vec![
+        PointLight {
+            position: Vec3::new(-9.0, 12.0, 9.0),
+            color: Vec3::new(0.85, 0.75, 0.62),
+        },
+        PointLight {
+            position: Vec3::new(10.0, 9.0, -2.0),
+            color: Vec3::new(0.42, 0.5, 0.66),
+        },
+    ];
+    Ok(SceneParts {
+        materials,
+        textures: vec![Texture::from_linear(64, 64, checker)?],
+        lights,
+        ..shapes
+    })
+}
+
+/// The moving parts: a rippling pool and a twisting tower.
+fn moving_parts() -> Result<Vec<DynamicPart>, Error> {
+    // A pool surface of 80,000 triangles, rippling.
+    let mut pool = Shapes::default();
+    pool.grid(
+        Vec3::new(-5.0, 0.6, 5.0),
+        Vec3::new(10.0, 0.0, 0.0),
+        Vec3::new(0.0, 0.0, -10.0),
+        [200, 200],
+        0.0,
+        0,
+    );
+    let pool = Deformer::new(
+        &pool.finish()?.mesh,
+        Deform::Wave {
+            amplitude: 0.015,
+            waves: 3.0,
+        },
+    )?;
+    // A square tower of 20,480 triangles behind it, twisting.
+    let mut tower = Shapes::default();
+    let (h, r) = (Vec3::new(0.0, 7.0, 0.0), 1.1);
+    let base = Vec3::new(0.0, 0.0, -10.0);
+    let corners = [
+        Vec3::new(-r, 0.0, r),
+        Vec3::new(r, 0.0, r),
+        Vec3::new(r, 0.0, -r),
+        Vec3::new(-r, 0.0, -r),
+    ];
+    for k in 0..4 {
+        let (a, b) = (corners[k], corners[(k + 1) % 4]);
+        tower.grid(base + a, b - a, h, [16, 160], 0.0, 0);
+    }
+    let tower = Deformer::new(&tower.finish()?.mesh, Deform::Twist { turns: 0.4 })?;
+    Ok(vec![
+        DynamicPart::with_material(
+            Box::new(pool),
+            Material {
+                name: "water".into(),
+                diffuse: Vec3::new(0.1, 0.28, 0.45),
+                specular: Vec3::splat(0.6),
+                shininess: 80.0,
+                ..Material::default()
+            },
+        ),
+        DynamicPart::with_material(
+            Box::new(tower),
+            Material {
+                name: "tower".into(),
+                diffuse: Vec3::new(0.8, 0.35, 0.18),
+                specular: Vec3::splat(0.2),
+                ..Material::default()
+            },
+        ),
+    ])
+}
+
+/// Triangles with texture coordinates and materials, made shape by shape.
+#[derive(Default)]
+struct Shapes {
+    positions: Vec<Vec3>,
+    triangles: Vec<[u32; 3]>,
+    uvs: Vec<[Vec2; 3]>,
+    materials: Vec<u32>,
+}
+
+impl Shapes {
+    /// A parallelogram `origin + s * u + t * v` (s, t in 0..1) cut into
+    /// `cells` quads of two triangles, facing `u x v`; texture coordinates
+    /// are position / `uv_period` in the (u, v) frame (0: none needed).
+    fn grid(&mut self, origin: Vec3, u: Vec3, v: Vec3, cells: [u32; 2], uv_period: f32, m: u32) {
+        let [nu, nv] = cells;
+        let base = self.positions.len() as u32;
+        let uv_of = |i: u32, j: u32| {
+            let (s, t) = (i as f32 / nu as f32, j as f32 / nv as f32);
+            if uv_period > 0.0 {
+                Vec2::new(s * u.length(), t * v.length()) / uv_period
+            } else {
+                Vec2::new(s, t)
+            }
+        };
+        for j in 0..=nv {
+            for i in 0..=nu {
+                let (s, t) = (i as f32 / nu as f32, j as f32 / nv as f32);
+                self.positions.push(origin + u * s + v * t);
+            }
+        }
+        let at = |i: u32, j: u32| base + j * (nu + 1) + i;
+        for j in 0..nv {
+            for i in 0..nu {
+                let quad = [(i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1)];
+                for [a, b, c] in [[0, 1, 2], [0, 2, 3]] {
+                    let (qa, qb, qc) = (quad[a], quad[b], quad[c]);
+                    self.triangles
+                        .push([at(qa.0, qa.1), at(qb.0, qb.1), at(qc.0, qc.1)]);
+                    self.uvs
+                        .push([uv_of(qa.0, qa.1), uv_of(qb.0, qb.1), uv_of(qc.0, qc.1)]);
+                    self.materials.push(m);
+                }
+            }
+        }
+    }
+
+    /// An open upright cylinder standing on `base`, `cells` = (around, up).
+    fn cylinder(&mut self, base: Vec3, radius: f32, height: f32, cells: [u32; 2], m: u32) {
+        let [around, up] = cells;
+        let first = self.positions.len() as u32;
+        for j in 0..=up {
+            for i in 0..around {
+                let a = std::f32::consts::TAU * i as f32 / around as f32;
+                let y = height * j as f32 / up as f32;
+                self.positions
+                    .push(base + Vec3::new(radius * a.cos(), y, radius * a.sin()));
+            }
+        }
+        let at = |i: u32, j: u32| first + j * around + i % around;
+        for j in 0..up {
+            for i in 0..around {
+                // Outward-facing (counter-clockwise seen from outside).
+                for t in [
+                    [at(i, j), at(i, j + 1), at(i + 1, j + 1)],
+                    [at(i, j), at(i + 1, j + 1), at(i + 1, j)],
+                ] {
+                    self.triangles.push(t);
+                    self.uvs.push([Vec2::ZERO; 3]);
+                    self.materials.push(m);
+                }
+            }
+        }
+    }
+
+    /// The shapes as scene parts: the mesh, its texture coordinates and
+    /// material indices (no materials, textures or lights yet).
+    fn finish(self) -> Result<SceneParts, Error> {
+        Ok(SceneParts {
+            mesh: Mesh::new(self.positions, self.triangles)?,
+            uvs: Some(self.uvs),
+            triangle_materials: self.materials,
+            ..SceneParts::default()
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_scene_has_its_parts() {
+        let hall = hall().unwrap();
+        assert!((20_000..100_000).contains(&hall.mesh.len()));
+        assert_eq!(hall.lights.len(), 2);
+        assert!(hall.materials.iter().any(|m| m.is_reflective()));
+        let moving: usize = moving_parts()
+            .unwrap()
+            .iter()
+            .map(|p| p.animation.rest().len())
+            .sum();
+        assert_eq!(default_mesh().unwrap().len(), hall.mesh.len() + moving);
+    }
+}
