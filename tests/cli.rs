@@ -154,3 +154,105 @@ fn bad_flags_are_usage_errors() {
     assert_eq!(out.status.code(), Some(2));
     assert!(!stderr(&out).contains("panicked"));
 }
+
+#[test]
+fn animate_with_a_bad_keyframe_names_the_file() {
+    let dir = scratch("bad-keys");
+    std::fs::write(dir.join("k0.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    // One more vertex and face than the first key.
+    let bad = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n";
+    std::fs::write(dir.join("k1.obj"), bad).unwrap();
+    let out = kdray(&[
+        "animate".as_ref(),
+        "--keyframes".as_ref(),
+        dir.as_os_str(),
+        "--frames".as_ref(),
+        "2".as_ref(),
+        "-o".as_ref(),
+        dir.join("frames").as_os_str(),
+    ]);
+    assert_fails_cleanly(&out, "k1.obj");
+    assert!(stderr(&out).contains("topology"), "{}", stderr(&out));
+    // An empty folder is an error too.
+    let empty = scratch("no-keys");
+    let out = kdray(&[
+        "animate".as_ref(),
+        "--keyframes".as_ref(),
+        empty.as_os_str(),
+    ]);
+    assert_fails_cleanly(&out, "no .obj keyframes");
+}
+
+#[test]
+fn animate_writes_every_kth_frame_and_a_summary() {
+    let dir = scratch("animate");
+    let model = dir.join("tri.obj");
+    std::fs::write(
+        &model,
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n",
+    )
+    .unwrap();
+    let frames = dir.join("frames");
+    let out = kdray(&[
+        "animate".as_ref(),
+        model.as_os_str(),
+        "--deform".as_ref(),
+        "explode".as_ref(),
+        "--frames".as_ref(),
+        "5".as_ref(),
+        "--every".as_ref(),
+        "2".as_ref(),
+        "--width".as_ref(),
+        "32".as_ref(),
+        "--height".as_ref(),
+        "24".as_ref(),
+        "-o".as_ref(),
+        frames.as_os_str(),
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}{text}", stderr(&out));
+    let mut written: Vec<_> = std::fs::read_dir(&frames)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    written.sort();
+    assert_eq!(
+        written,
+        ["frame-00000.png", "frame-00002.png", "frame-00004.png"]
+    );
+    // Not a terminal: one plain line per frame, then the summary.
+    assert!(text.matches("build").count() >= 5, "{text}");
+    for key in [
+        "frame    5/5",
+        "mean frame",
+        "worst frame",
+        "FPS",
+        "of a frame",
+    ] {
+        assert!(text.contains(key), "no {key:?} in {text}");
+    }
+    let out = kdray(&[
+        "animate".as_ref(),
+        model.as_os_str(),
+        "--deform".as_ref(),
+        "melt".as_ref(),
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+}
+
+#[test]
+fn no_arguments_animate_the_built_in_scene_into_out() {
+    let dir = scratch("no-args");
+    let out = Command::new(env!("CARGO_BIN_EXE_kdray"))
+        .current_dir(&dir)
+        .output()
+        .expect("the kdray binary runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}{text}", stderr(&out));
+    assert!(
+        text.contains("the built-in scene") && text.contains("FPS"),
+        "{text}"
+    );
+    let frames = std::fs::read_dir(dir.join("out")).unwrap().count();
+    assert_eq!(frames, 12, "{text}");
+}

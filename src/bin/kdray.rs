@@ -1,10 +1,14 @@
-//! The kdray command line: `kdray render MODEL.obj -o out.png`.
+//! The kdray command line: `kdray render MODEL.obj -o out.png`, `kdray
+//! animate`, and with no subcommand a short animation of the built-in
+//! scene into `out/`.
 //!
 //! Each subcommand lives in its own module under `src/bin/kdray/` with an
 //! `Args` struct (its flags) and a `run` function; `main` only dispatches,
 //! prints errors and sets the exit code. Errors go to stderr with exit
 //! code 1 (usage errors: clap's code 2); a panic prints one line, no trace.
 
+#[path = "kdray/animate.rs"]
+mod animate;
 #[path = "kdray/render.rs"]
 mod render;
 
@@ -12,12 +16,13 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-/// Parallel SAH kd-trees and a packet ray tracer.
+/// Parallel SAH kd-trees and a packet ray tracer. With no subcommand:
+/// a short animation of the built-in scene, written to out/.
 #[derive(Parser, Debug)]
 #[command(name = "kdray", version, about)]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
 }
 
 /// The subcommands.
@@ -25,6 +30,8 @@ struct Cli {
 enum Command {
     /// Render an OBJ model to a PNG image from the standard view.
     Render(render::Args),
+    /// Animate a scene, rebuilding its tree every frame; write PNG frames.
+    Animate(animate::Args),
 }
 
 fn main() -> ExitCode {
@@ -34,7 +41,9 @@ fn main() -> ExitCode {
     }));
     let cli = Cli::parse();
     let result = match &cli.command {
-        Command::Render(args) => render::run(args),
+        Some(Command::Render(args)) => render::run(args),
+        Some(Command::Animate(args)) => animate::run(args),
+        None => animate::run(&animate::Args::quick_demo()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

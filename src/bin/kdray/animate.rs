@@ -1,0 +1,307 @@
+//! `kdray animate`: an animated scene, its dynamic tree rebuilt from
+//! scratch every frame, rendered to PNG frames, with per-frame build and
+//! render times and a summary.
+//!
+//! With no model and no keyframes it animates the built-in scene; this is
+//! also what `kdray` with no arguments (`cargo run --release`) does, for a
+//! short run.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use kdray::build::{BuildConfig, Builder};
+use kdray::render::{Camera, Frame, Material, RenderSettings, Renderer, SceneParts};
+use kdray::runtime::WorkerPool;
+use kdray::scene::animation::{Animation, Deform, Deformer, Keyframes};
+use kdray::scene::dynamic::{DynamicPart, DynamicScene};
+use kdray::scene::{demo, obj};
+use kdray::{Aabb, Error, Mesh};
+
+/// Flags of `kdray animate`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct Args {
+    /// The model to animate (an OBJ file); none: the built-in scene.
+    #[arg(conflicts_with = "keyframes")]
+    pub model: Option<PathBuf>,
+    /// A folder of OBJ keyframes of one topology, in name order,
+    /// interpolated linearly.
+    #[arg(long, value_name = "DIR")]
+    pub keyframes: Option<PathBuf>,
+    /// Deform the model (default for a model: twist).
+    #[arg(long, value_parser = ["twist", "wave", "explode"])]
+    pub deform: Option<String>,
+    /// Static geometry (an OBJ file with its materials), built once with
+    /// the exact SAH builder and traced with the moving part.
+    #[arg(long = "static", value_name = "FILE")]
+    pub static_scene: Option<PathBuf>,
+    /// Frames to render.
+    #[arg(long, default_value_t = 24, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub frames: u32,
+    /// Folder for the PNG frames (made if missing).
+    #[arg(short, long, default_value = "out")]
+    pub output: PathBuf,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(1..=16384))]
+    pub width: u32,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(1..=16384))]
+    pub height: u32,
+    /// Worker threads for builds and renders (0: all cores).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Write every K-th frame (the first always; 0: none).
+    #[arg(long, default_value_t = 1, value_name = "K")]
+    pub every: u32,
+    /// Trace no shadow rays.
+    #[arg(long)]
+    pub no_shadows: bool,
+}
+
+impl Args {
+    /// The short run of `kdray` with no arguments: the built-in scene.
+    pub fn quick_demo() -> Args {
+        Args {
+            model: None,
+            keyframes: None,
+            deform: None,
+            static_scene: None,
+            frames: 12,
+            output: PathBuf::from("out"),
+            width: 512,
+            height: 384,
+            threads: 0,
+            every: 1,
+            no_shadows: false,
+        }
+    }
+}
+
+/// The times of one frame.
+#[derive(Clone, Copy, Debug, Default)]
+struct FrameTimes {
+    /// Moving the vertices (and their normals).
+    update: Duration,
+    /// Rebuilding the dynamic tree.
+    build: Duration,
+    /// Rendering.
+    render: Duration,
+}
+
+impl FrameTimes {
+    fn total(&self) -> Duration {
+        self.update + self.build + self.render
+    }
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+/// Run `kdray animate`.
+pub fn run(args: &Args) -> Result<(), Error> {
+    let (mut scene, camera, what) = make_scene(args)?;
+    let pool = Arc::new(WorkerPool::new(args.threads)?);
+    let builder = Builder::with_pool(BuildConfig::default(), pool.clone());
+    let settings = RenderSettings {
+        shadows: !args.no_shadows,
+        ..RenderSettings::default()
+    };
+    let mut renderer = Renderer::with_pool(pool.clone(), settings);
+    if args.every > 0 {
+        std::fs::create_dir_all(&args.output).map_err(|source| Error::Io {
+            path: args.output.clone(),
+            source,
+        })?;
+    }
+    println!(
+        "kdray animate: {what}: {} static + {} moving triangles, {} frames at {} x {}, {} threads",
+        scene.static_mesh().len(),
+        scene.dynamic_mesh().len(),
+        args.frames,
+        camera.width,
+        camera.height,
+        pool.threads()
+    );
+    // The static tree is built once, before the first frame, and not timed
+    // as a frame.
+    let start = Instant::now();
+    scene.rebuild(&builder)?;
+    println!(
+        "static tree: {} triangles, exact SAH, built once in {:.1} ms",
+        scene.static_mesh().len(),
+        ms(start.elapsed())
+    );
+
+    let frames = args.frames as usize;
+    let progress = Progress::new(frames as u64);
+    let mut times = Vec::with_capacity(frames);
+    let mut written = 0usize;
+    for f in 0..frames {
+        let time = kdray::scene::animation::frame_time(f, frames);
+        let t0 = Instant::now();
+        scene.set_time(time)?;
+        let t1 = Instant::now();
+        scene.rebuild(&builder)?;
+        let t2 = Instant::now();
+        let frame = renderer.render(&scene.layers(), scene.scene(), &camera)?;
+        let t = FrameTimes {
+            update: t1 - t0,
+            build: t2 - t1,
+            render: frame.render_time,
+        };
+        times.push(t);
+        if args.every > 0 && f % args.every as usize == 0 {
+            save(&frame, &args.output, f)?;
+            written += 1;
+        }
+        progress.frame(&format!(
+            "frame {:>4}/{frames}  update {:7.1} ms  build {:7.1} ms  render {:7.1} ms  {:6.2} FPS",
+            f + 1,
+            ms(t.update),
+            ms(t.build),
+            ms(t.render),
+            1.0 / t.total().as_secs_f64()
+        ));
+    }
+    progress.finish();
+    summary(&times, written, &args.output);
+    Ok(())
+}
+
+/// The scene, its camera and a name for it.
+fn make_scene(args: &Args) -> Result<(DynamicScene, Camera, String), Error> {
+    let (w, h) = (args.width, args.height);
+    if args.model.is_none() && args.keyframes.is_none() {
+        if args.deform.is_some() || args.static_scene.is_some() {
+            return Err(Error::Config {
+                field: "model",
+                message: "--deform and --static need a model or --keyframes".into(),
+            });
+        }
+        return Ok((
+            demo::default_scene()?,
+            demo::default_camera(w, h),
+            "the built-in scene".into(),
+        ));
+    }
+    // The moving part.
+    let (animation, what): (Box<dyn Animation + Send + Sync>, String) =
+        if let Some(dir) = &args.keyframes {
+            let keys = Keyframes::load_dir(dir)?;
+            let what = format!("{} keyframes from {}", keys.len(), dir.display());
+            match &args.deform {
+                Some(name) => (
+                    Box::new(Deformer::new(keys.rest(), Deform::by_name(name)?)?),
+                    format!("{what}, the first deformed by {name}"),
+                ),
+                None => (Box::new(keys), what),
+            }
+        } else {
+            let path = args.model.as_ref().expect("a model or keyframes");
+            let mesh = obj::load_mesh(path)?;
+            let name = args.deform.as_deref().unwrap_or("twist");
+            (
+                Box::new(Deformer::new(&mesh, Deform::by_name(name)?)?),
+                format!("{} under {name}", path.display()),
+            )
+        };
+    let moving_bounds = animation.rest().bounds();
+    let part = DynamicPart::with_material(animation, Material::default());
+    // The static part: a file, or nothing.
+    let statics = match &args.static_scene {
+        Some(path) => {
+            let loaded = obj::load_scene(path)?;
+            for warning in &loaded.warnings {
+                eprintln!("kdray: warning: {warning}");
+            }
+            loaded.scene.into_parts()
+        }
+        None => SceneParts {
+            mesh: Mesh::default(),
+            ..SceneParts::default()
+        },
+    };
+    // Look at the moving part (where the action is) and light it.
+    let mut statics = statics;
+    let bounds: Aabb = moving_bounds;
+    if statics.lights.is_empty() {
+        statics.lights = Camera::standard_lights(bounds, 1);
+    }
+    let camera = Camera::standard_view(bounds, w, h);
+    Ok((DynamicScene::new(statics, vec![part])?, camera, what))
+}
+
+/// Write frame `f` as `frame-NNNNN.png` in `dir`.
+fn save(frame: &Frame, dir: &Path, f: usize) -> Result<(), Error> {
+    frame.save_png(dir.join(format!("frame-{f:05}.png")))
+}
+
+/// Per-frame output: a progress bar on a terminal, plain lines otherwise.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+}
+
+impl Progress {
+    fn new(frames: u64) -> Progress {
+        let bar = std::io::stdout().is_terminal().then(|| {
+            let bar = indicatif::ProgressBar::new(frames);
+            if let Ok(style) =
+                indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames  {msg}")
+            {
+                bar.set_style(style);
+            }
+            bar
+        });
+        Progress { bar }
+    }
+
+    fn frame(&self, line: &str) {
+        match &self.bar {
+            Some(bar) => {
+                bar.println(line);
+                bar.inc(1);
+            }
+            None => println!("{line}"),
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}
+
+/// The summary: mean and worst frame, FPS, the build's share of a frame.
+fn summary(times: &[FrameTimes], written: usize, dir: &Path) {
+    let n = times.len() as f64;
+    let sum = |f: fn(&FrameTimes) -> Duration| times.iter().map(f).sum::<Duration>();
+    let (update, build, render) = (sum(|t| t.update), sum(|t| t.build), sum(|t| t.render));
+    let total = update + build + render;
+    let worst = times
+        .iter()
+        .enumerate()
+        .max_by_key(|(_, t)| t.total())
+        .map(|(i, t)| (i, t.total()))
+        .unwrap_or_default();
+    println!("summary over {} frames:", times.len());
+    println!(
+        "  mean frame {:.1} ms (update {:.1}, build {:.1}, render {:.1}); worst frame {:.1} ms (frame {})",
+        ms(total) / n,
+        ms(update) / n,
+        ms(build) / n,
+        ms(render) / n,
+        ms(worst.1),
+        worst.0 + 1
+    );
+    println!(
+        "  {:.2} FPS; the build is {:.0}% of a frame",
+        n / total.as_secs_f64(),
+        100.0 * build.as_secs_f64() / total.as_secs_f64()
+    );
+    if written > 0 {
+        println!("  {written} frames written to {}", dir.display());
+    }
+}

@@ -1,0 +1,173 @@
+//! Dynamic scenes: every frame of every animation source gives a valid tree
+//! that answers exactly as brute force; the static tree is built once and
+//! the two-tree render equals the merged mesh's render pixel for pixel.
+
+mod common;
+
+use common::{assert_matches_brute_force, load_shared};
+use kdray::build::{BuildConfig, Builder};
+use kdray::generate::{icosphere, merged, rays_at};
+use kdray::kdtree::brute_force_intersect;
+use kdray::render::{Camera, RenderSettings, Renderer, Scene, Traceable};
+use kdray::scene::animation::{frame_time, Animation, Deform, Deformer, Keyframes};
+use kdray::scene::demo;
+use kdray::{Mesh, Ray, Vec3};
+
+const FRAMES: usize = 5;
+
+/// A few thousand rays at `mesh`: random ones and the standard view's.
+fn rays_for(mesh: &Mesh, seed: u64) -> Vec<Ray> {
+    let bounds = mesh.bounds();
+    let mut rays = rays_at(bounds, 2000, seed);
+    rays.extend(Camera::standard_view(bounds, 40, 40).rays());
+    rays
+}
+
+/// Five frames of `animation`, each rebuilt from scratch (at 2 threads,
+/// so the parallel build runs) and checked.
+fn check_frames(what: &str, animation: &dyn Animation) {
+    let builder = Builder::new(BuildConfig::default().with_threads(2));
+    let mut mesh = animation.rest().clone();
+    let mut tree = builder.build(&mesh).unwrap();
+    for f in 0..FRAMES {
+        animation.animate(frame_time(f, FRAMES), &mut mesh).unwrap();
+        builder.rebuild(&mesh, &mut tree).unwrap();
+        tree.validate(&mesh).unwrap();
+        let what = format!("{what}, frame {f}");
+        assert_matches_brute_force(&what, &mesh, &tree, &rays_for(&mesh, f as u64));
+    }
+}
+
+#[test]
+fn every_deformer_of_the_bunny_traces_exactly() {
+    let bunny = load_shared("stanford-bunny.obj");
+    for name in ["twist", "wave", "explode"] {
+        let d = Deformer::new(&bunny, Deform::by_name(name).unwrap()).unwrap();
+        assert_eq!(d.rest().len(), bunny.len());
+        check_frames(&format!("bunny under {name}"), &d);
+    }
+}
+
+#[test]
+fn keyframes_trace_exactly_and_load_in_name_order() {
+    // Three keys of a sphere: as OBJ files in a folder, named out of order.
+    let dir = std::env::temp_dir().join(format!("kdray-keys-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let sphere = icosphere(3);
+    let keys: Vec<Mesh> = [1.0f32, 1.5, 0.7]
+        .iter()
+        .enumerate()
+        .map(|(i, &s)| {
+            let moved = sphere
+                .positions()
+                .iter()
+                .map(|&p| p * Vec3::new(s, 1.0 / s, 1.0) + Vec3::X * i as f32);
+            Mesh::new(moved.collect(), sphere.triangles().to_vec()).unwrap()
+        })
+        .collect();
+    for (name, key) in ["a-00.obj", "b-05.obj", "c-10.obj"].iter().zip(&keys) {
+        std::fs::write(dir.join(name), obj_text(key)).unwrap();
+    }
+    let loaded = Keyframes::load_dir(&dir).unwrap();
+    assert_eq!(loaded.len(), 3);
+    // At the key times: exactly the keys, as the loader reads each file.
+    let mut out = vec![Vec3::ZERO; sphere.positions().len()];
+    for (time, name) in [(0.0, "a-00.obj"), (0.5, "b-05.obj"), (1.0, "c-10.obj")] {
+        loaded.positions_at(time, &mut out);
+        let key = kdray::scene::obj::load_mesh(dir.join(name)).unwrap();
+        assert!(out == key.positions(), "key {name} at {time}");
+    }
+    // The loader may renumber vertices, but the same way in every file.
+    let first = kdray::scene::obj::load_mesh(dir.join("a-00.obj")).unwrap();
+    assert_eq!(first.bounds(), keys[0].bounds());
+    check_frames("keyframes", &loaded);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A mesh as OBJ text, with enough digits to round-trip every `f32`.
+fn obj_text(mesh: &Mesh) -> String {
+    let mut s = String::new();
+    for p in mesh.positions() {
+        s += &format!("v {:?} {:?} {:?}\n", p.x, p.y, p.z);
+    }
+    for t in mesh.triangles() {
+        s += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+    }
+    s
+}
+
+#[test]
+fn the_default_scene_traces_exactly_and_builds_its_static_tree_once() {
+    let mut scene = demo::default_scene().unwrap();
+    let builder = Builder::new(BuildConfig::default().with_threads(2));
+    assert_eq!(scene.static_builds(), 0);
+    let camera = demo::default_camera(64, 48);
+    let mut renderer = Renderer::new(RenderSettings::default(), 2).unwrap();
+    for f in 0..FRAMES {
+        scene.set_time(frame_time(f, FRAMES)).unwrap();
+        scene.rebuild(&builder).unwrap();
+        assert_eq!(scene.static_builds(), 1, "frame {f}");
+        scene.dynamic_tree().validate(scene.dynamic_mesh()).unwrap();
+        // Both trees traced together answer as a loop over every triangle.
+        let all = scene.scene().mesh();
+        let mut rays = rays_for(all, 10 + f as u64);
+        rays.extend(camera.rays());
+        assert_matches_brute_force(
+            &format!("default scene, frame {f}"),
+            all,
+            &scene.layers(),
+            &rays,
+        );
+        // And render as one tree over the merged mesh does, pixel for pixel.
+        let two = renderer
+            .render(&scene.layers(), scene.scene(), &camera)
+            .unwrap();
+        let one_tree = builder.build(all).unwrap();
+        let one = renderer.render(&one_tree, scene.scene(), &camera).unwrap();
+        assert_eq!(two.pixels(), one.pixels(), "frame {f}");
+        assert!(two.counts.shadow > 0 && two.counts.reflection > 0);
+        assert!(two.counts.texture_lookups > 0);
+    }
+    assert_eq!(scene.static_builds(), 1);
+    scene.static_tree().validate(scene.static_mesh()).unwrap();
+}
+
+#[test]
+fn layers_number_static_triangles_first() {
+    let a = icosphere(2);
+    let b = kdray::generate::transformed(&icosphere(2), 1.0, Vec3::new(0.5, 0.0, 0.0)).unwrap();
+    let builder = Builder::new(BuildConfig::default());
+    let (ta, tb) = (builder.build(&a).unwrap(), builder.build(&b).unwrap());
+    let layers = kdray::render::Layers::new([&ta, &tb]);
+    assert_eq!(layers.prim_count(), a.len() + b.len());
+    let both = merged(&[&a, &b]);
+    let rays = rays_for(&both, 3);
+    assert_matches_brute_force("two overlapping spheres as layers", &both, &layers, &rays);
+    // The packet form agrees with the single rays lane for lane.
+    for chunk in rays.chunks_exact(16) {
+        let packet: [Ray; 16] = chunk.try_into().unwrap();
+        let p = layers.intersect_packet(&packet, u16::MAX);
+        for (i, ray) in packet.iter().enumerate() {
+            assert_eq!(p.hits[i], brute_force_intersect(&both, ray));
+        }
+        let o = layers.occluded_packet(&packet, u16::MAX);
+        for (i, ray) in packet.iter().enumerate() {
+            assert_eq!(o.occluded >> i & 1 == 1, layers.occluded(ray));
+        }
+    }
+}
+
+#[test]
+fn a_moving_scene_renders_as_a_scene_of_its_positions() {
+    // Scene::set_positions re-derives normals: the same image as a scene
+    // made from the moved mesh afresh.
+    let sphere = icosphere(3);
+    let twist = Deformer::new(&sphere, Deform::Twist { turns: 1.0 }).unwrap();
+    let mut moved = sphere.clone();
+    twist.animate(0.25, &mut moved).unwrap();
+    let mut scene = Scene::from_mesh(sphere);
+    scene.set_positions(moved.positions()).unwrap();
+    let fresh = Scene::from_mesh(moved);
+    assert_eq!(scene.normals(), fresh.normals());
+    assert!(scene.set_positions(&[Vec3::ZERO]).is_err());
+}
