@@ -29,6 +29,11 @@ pub mod scene;
 pub mod testing;
 
 pub use error::{Error, Result};
+
+/// The README's examples, compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;
 pub use geometry::{Aabb, Hit, Mesh, Ray};
 pub use glam::{Vec2, Vec3};
 pub use kdray_runtime as runtime;
