@@ -1,5 +1,6 @@
 //! Scenes: OBJ loading (feature `obj`), animation sources, static and
 //! dynamic parts, and instances.
 
+pub mod crowd;
 #[cfg(feature = "obj")]
 pub mod obj;
