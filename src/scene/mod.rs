@@ -2,5 +2,6 @@
 //! dynamic parts, and instances.
 
 pub mod crowd;
+pub mod instance;
 #[cfg(feature = "obj")]
 pub mod obj;
