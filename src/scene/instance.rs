@@ -127,6 +127,14 @@ impl Instance {
         self.to_world
     }
 
+    /// An object-space normal `n` in world space: by the inverse transpose
+    /// of the linear part (for a rotation, the rotation itself), not
+    /// normalised.
+    #[inline]
+    pub fn normal_to_world(&self, n: Vec3) -> Vec3 {
+        self.to_object.transpose() * n
+    }
+
     /// `ray` in object space: origin `L⁻¹ (o - p)`, direction `L⁻¹ d` (not
     /// normalised, so `t` means the same point in both spaces), the same
     /// interval. Every query of [`Instances`] transforms rays by this.
@@ -139,7 +147,8 @@ impl Instance {
 }
 
 /// Object trees placed by transforms under one top-level kd-tree (see the
-/// module docs).
+/// module docs). It is `Send + Sync`: tiles on worker threads trace one
+/// structure together.
 #[derive(Debug)]
 pub struct Instances {
     builder: Builder,
@@ -427,6 +436,11 @@ impl Instances {
     }
 }
 
+const _: () = {
+    const fn shared<T: Send + Sync>() {}
+    shared::<Instances>();
+};
+
 /// The inverse of `a`'s linear part and its condition number
 /// `‖L‖∞ ‖L⁻¹‖∞`, or `None` when `a` is not finite or not invertible.
 fn inverse_linear(a: &Affine3A) -> Option<(Mat3A, f32)> {
@@ -581,6 +595,11 @@ mod tests {
         let hit = s.intersect(&ray).unwrap();
         assert!((hit.t - 9.0).abs() < 1e-5, "{hit:?}");
         assert_eq!(Some(hit), s.brute_force_intersect(&ray));
+        // The top face's normal, turned and scaled, is still the world's up.
+        let up = s.instances()[0].normal_to_world(Vec3::Y).normalize();
+        assert!((up - Vec3::Y).length() < 1e-6, "{up}");
+        let side = s.instances()[0].normal_to_world(Vec3::X).normalize();
+        assert!((side - glam::Quat::from_rotation_y(0.3) * Vec3::X).length() < 1e-6);
     }
 
     #[test]
