@@ -2,7 +2,9 @@
 //! dynamic parts, and instances.
 
 pub mod animation;
+pub mod crowd;
 pub mod demo;
 pub mod dynamic;
+pub mod instance;
 #[cfg(feature = "obj")]
 pub mod obj;
