@@ -39,6 +39,7 @@ use std::f32::consts::{FRAC_PI_2, TAU};
 
 use glam::{Affine3A, Mat3, Vec3};
 
+use super::animation::Animation;
 use crate::generate::Rng;
 use crate::geometry::{Mesh, MAX_TRIANGLES};
 use crate::Error;
@@ -231,14 +232,7 @@ impl Crowd {
     pub fn flatten_at(&self, time: f32, mesh: &mut Mesh) -> Result<(), Error> {
         check_time(time)?;
         let nv = self.model.positions().len();
-        let write = |positions: &mut [Vec3]| {
-            for (i, copy) in positions.chunks_exact_mut(nv).enumerate() {
-                let to_world = self.transform_at(i, time);
-                for (p, q) in copy.iter_mut().zip(self.model.positions()) {
-                    *p = to_world.transform_point3(*q);
-                }
-            }
-        };
+        let write = |positions: &mut [Vec3]| self.write_positions(time, positions);
         if mesh.positions().len() == self.len() * nv && self.has_topology(mesh) {
             return mesh.update_positions(write);
         }
@@ -250,6 +244,32 @@ impl Crowd {
         triangles.extend(self.flattened_triangles());
         *mesh = Mesh::new(positions, triangles)?;
         Ok(())
+    }
+
+    /// The flattened crowd's vertex positions at `time` seconds into `out`
+    /// (one entry per vertex of every copy, copy after copy).
+    fn write_positions(&self, time: f32, out: &mut [Vec3]) {
+        let nv = self.model.positions().len();
+        for (i, copy) in out.chunks_exact_mut(nv).enumerate() {
+            let to_world = self.transform_at(i, time);
+            for (p, q) in copy.iter_mut().zip(self.model.positions()) {
+                *p = to_world.transform_point3(*q);
+            }
+        }
+    }
+
+    /// The crowd as an [`Animation`] over `seconds` of walking: animation
+    /// time 0 to 1 is crowd time 0 to `seconds`. Fails with
+    /// [`Error::Config`] for a duration that is not finite.
+    pub fn walk(self, seconds: f32) -> Result<CrowdWalk, Error> {
+        check_time(seconds)?;
+        let mut rest = Mesh::default();
+        self.flatten_at(0.0, &mut rest)?;
+        Ok(CrowdWalk {
+            crowd: self,
+            seconds,
+            rest,
+        })
     }
 
     /// The triangles of the flattened crowd, copy after copy.
@@ -271,6 +291,38 @@ impl Crowd {
                 .iter()
                 .copied()
                 .eq(self.flattened_triangles())
+    }
+}
+
+/// A [`Crowd`] walking for a number of seconds, as an [`Animation`] of its
+/// flattened mesh ([`Crowd::walk`]): the positions at animation time `t`
+/// are [`Crowd::flatten_at`]'s at `t * seconds`, bit for bit.
+#[derive(Clone, Debug)]
+pub struct CrowdWalk {
+    crowd: Crowd,
+    seconds: f32,
+    rest: Mesh,
+}
+
+impl CrowdWalk {
+    /// The crowd.
+    pub fn crowd(&self) -> &Crowd {
+        &self.crowd
+    }
+
+    /// The crowd's time, in seconds, at animation time `time` (0 to 1).
+    pub fn seconds_at(&self, time: f32) -> f32 {
+        time.clamp(0.0, 1.0) * self.seconds
+    }
+}
+
+impl Animation for CrowdWalk {
+    fn rest(&self) -> &Mesh {
+        &self.rest
+    }
+
+    fn positions_at(&self, time: f32, out: &mut [Vec3]) {
+        self.crowd.write_positions(self.seconds_at(time), out);
     }
 }
 

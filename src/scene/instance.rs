@@ -489,6 +489,29 @@ fn for_each_lane(mask: LaneMask, mut f: impl FnMut(usize)) {
     }
 }
 
+/// A two-level structure traces like a tree over the flattened mesh, so
+/// the renderer draws it over the flattened scene.
+impl crate::render::Traceable for Instances {
+    fn prim_count(&self) -> usize {
+        Instances::prim_count(self)
+    }
+    fn bounds(&self) -> Aabb {
+        Instances::bounds(self)
+    }
+    fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        Instances::intersect(self, ray)
+    }
+    fn occluded(&self, ray: &Ray) -> bool {
+        Instances::occluded(self, ray)
+    }
+    fn intersect_packet(&self, rays: &[Ray; PACKET_LANES], mask: LaneMask) -> PacketHits {
+        Instances::intersect_packet(self, rays, mask)
+    }
+    fn occluded_packet(&self, rays: &[Ray; PACKET_LANES], mask: LaneMask) -> PacketOcclusion {
+        Instances::occluded_packet(self, rays, mask)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
