@@ -1,7 +1,8 @@
 //! The built-in scene, made in code so that it needs no file: a hall
-//! (a checkered floor, walls, a mirror, two rows of columns: about 44,000
-//! static triangles) around moving parts that are rebuilt every frame (a
-//! rippling pool and a twisting tower), lit by two lights.
+//! (a checkered floor, walls, a mirror, two rows of columns: 43,792 static
+//! triangles) around about 200,000 moving triangles that are rebuilt every
+//! frame (a rippling pool, a twisting tower rising from it and a crowd of
+//! 76 walking figures), lit by two lights.
 //!
 //! ```
 //! let mut demo = kdray::scene::demo::default_scene()?;
@@ -13,8 +14,9 @@
 
 use glam::{Vec2, Vec3};
 
-use super::animation::{Deform, Deformer};
-use super::dynamic::{DynamicPart, DynamicScene};
+use super::animation::{Animation, Deform, Deformer};
+use super::crowd::{Crowd, CrowdWalk};
+use super::dynamic::{DynamicPart, DynamicScene, InstancedCrowd};
 use crate::geometry::Mesh;
 use crate::render::{Camera, Material, PointLight, SceneParts, Texture};
 use crate::Error;
@@ -22,8 +24,8 @@ use crate::Error;
 /// The camera of the built-in scene at `width` x `height`.
 pub fn default_camera(width: u32, height: u32) -> Camera {
     Camera::look_at(
-        Vec3::new(0.0, 7.5, 19.0),
-        Vec3::new(0.0, 1.8, -3.0),
+        Vec3::new(0.0, 8.0, 17.0),
+        Vec3::new(0.0, 1.5, -4.0),
         Vec3::Y,
         50.0,
         width,
@@ -31,19 +33,68 @@ pub fn default_camera(width: u32, height: u32) -> Camera {
     )
 }
 
-/// The built-in scene at time 0, its trees not yet built.
+/// The built-in scene at time 0, its trees not yet built; the crowd is
+/// flattened into the dynamic tree.
 pub fn default_scene() -> Result<DynamicScene, Error> {
-    DynamicScene::new(hall()?, moving_parts()?)
+    let mut parts = moving_parts()?;
+    parts.push(DynamicPart::with_material(
+        Box::new(crowd()?),
+        figure_material(),
+    ));
+    DynamicScene::new(hall()?, parts)
+}
+
+/// The built-in scene with its crowd traced as instances: a top-level tree
+/// over the 76 figures, each an instance of one figure's tree. The
+/// triangles are numbered as in [`default_scene`].
+pub fn default_scene_instanced() -> Result<DynamicScene, Error> {
+    let crowd = InstancedCrowd {
+        walk: crowd()?,
+        material: figure_material(),
+    };
+    DynamicScene::with_instanced_crowd(hall()?, moving_parts()?, crowd)
 }
 
 /// Every triangle of the built-in scene at time 0 as one mesh (static
 /// first): the scene's geometry for benchmarks of a single build.
 pub fn default_mesh() -> Result<Mesh, Error> {
     let parts = moving_parts()?;
-    let hall = hall()?;
+    let (hall, crowd) = (hall()?, crowd()?);
     let mut meshes = vec![&hall.mesh];
     meshes.extend(parts.iter().map(|p| p.animation.rest()));
+    meshes.push(crowd.rest());
     Ok(crate::generate::merged(&meshes))
+}
+
+/// The crowd: 76 figures of 1,600 triangles walking in front of the pool,
+/// 8 seconds of it over the animation.
+fn crowd() -> Result<CrowdWalk, Error> {
+    let body = crate::generate::icosphere(3);
+    let body = Mesh::new(
+        body.positions()
+            .iter()
+            .map(|&p| p * Vec3::new(0.32, 0.75, 0.32) + Vec3::Y * 0.78)
+            .collect(),
+        body.triangles().to_vec(),
+    )?;
+    let head = crate::generate::transformed(
+        &crate::generate::icosphere(2),
+        0.2,
+        Vec3::new(0.0, 1.72, 0.06),
+    )?;
+    let figure = crate::generate::merged(&[&body, &head]);
+    let crowd = Crowd::new(figure, 76, 6.5, 3)?;
+    crowd.walk(8.0)
+}
+
+fn figure_material() -> Material {
+    Material {
+        name: "figure".into(),
+        diffuse: Vec3::new(0.55, 0.6, 0.72),
+        specular: Vec3::splat(0.3),
+        shininess: 60.0,
+        ..Material::default()
+    }
 }
 
 /// Material indices of the hall.
@@ -156,13 +207,13 @@ fn hall() -> Result<SceneParts, Error> {
 
 /// The moving parts: a rippling pool and a twisting tower.
 fn moving_parts() -> Result<Vec<DynamicPart>, Error> {
-    // A pool surface of 80,000 triangles, rippling.
+    // A pool surface of 57,600 triangles behind the crowd, rippling.
     let mut pool = Shapes::default();
     pool.grid(
-        Vec3::new(-5.0, 0.6, 5.0),
-        Vec3::new(10.0, 0.0, 0.0),
-        Vec3::new(0.0, 0.0, -10.0),
-        [200, 200],
+        Vec3::new(-6.0, 0.5, -8.0),
+        Vec3::new(12.0, 0.0, 0.0),
+        Vec3::new(0.0, 0.0, -6.0),
+        [240, 120],
         0.0,
         0,
     );
@@ -173,10 +224,10 @@ fn moving_parts() -> Result<Vec<DynamicPart>, Error> {
             waves: 3.0,
         },
     )?;
-    // A square tower of 20,480 triangles behind it, twisting.
+    // A square tower of 20,480 triangles rising from it, twisting.
     let mut tower = Shapes::default();
     let (h, r) = (Vec3::new(0.0, 7.0, 0.0), 1.1);
-    let base = Vec3::new(0.0, 0.0, -10.0);
+    let base = Vec3::new(0.0, 0.0, -11.0);
     let corners = [
         Vec3::new(-r, 0.0, r),
         Vec3::new(r, 0.0, r),

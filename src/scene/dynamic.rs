@@ -26,12 +26,14 @@
 //! # Ok::<(), kdray::Error>(())
 //! ```
 
-use glam::{Vec2, Vec3};
+use glam::{Affine3A, Vec2, Vec3};
 
 use super::animation::Animation;
+use super::crowd::CrowdWalk;
+use super::instance::Instances;
 use crate::build::{build_exact, BuildConfig, Builder};
 use crate::geometry::Mesh;
-use crate::render::{Layers, Material, Scene, SceneParts, DEFAULT_CREASE_DEGREES};
+use crate::render::{Layers, Material, Scene, SceneParts, Traceable, DEFAULT_CREASE_DEGREES};
 use crate::{Error, KdTree};
 
 /// A moving part of a scene: an animation and how it looks.
@@ -68,6 +70,25 @@ impl DynamicPart {
     }
 }
 
+/// A crowd traced as instances (paper section 5): one object tree of its
+/// model, built once, and a top-level tree over the copies, rebuilt every
+/// frame from their transforms, instead of a tree over every triangle.
+pub struct InstancedCrowd {
+    /// The crowd and its motion.
+    pub walk: CrowdWalk,
+    /// Its material.
+    pub material: Material,
+}
+
+/// The instanced crowd of a scene and its frame's transforms.
+struct CrowdLayer {
+    walk: CrowdWalk,
+    instances: Instances,
+    transforms: Vec<Affine3A>,
+    /// Where its vertices start in the scene's positions.
+    start: usize,
+}
+
 /// A scene of a static part, built once, and moving parts, rebuilt every
 /// frame; see the module docs.
 pub struct DynamicScene {
@@ -84,6 +105,9 @@ pub struct DynamicScene {
     dynamic_tree: KdTree,
     /// The positions of every vertex, static then dynamic, for the scene.
     positions: Vec<Vec3>,
+    crowd: Option<CrowdLayer>,
+    /// The third layer when there is no instanced crowd.
+    empty: KdTree,
 }
 
 impl DynamicScene {
@@ -93,6 +117,24 @@ impl DynamicScene {
     /// [`build_exact`], and every rebuild the dynamic one. Shading normals are derived from the
     /// positions ([`Scene::with_derived_normals`]) and follow the motion.
     pub fn new(statics: SceneParts, parts: Vec<DynamicPart>) -> Result<DynamicScene, Error> {
+        DynamicScene::assemble(statics, parts, None)
+    }
+
+    /// [`DynamicScene::new`] with a crowd traced as instances, its
+    /// triangles numbered after every other (as the last part would be).
+    pub fn with_instanced_crowd(
+        statics: SceneParts,
+        parts: Vec<DynamicPart>,
+        crowd: InstancedCrowd,
+    ) -> Result<DynamicScene, Error> {
+        DynamicScene::assemble(statics, parts, Some(crowd))
+    }
+
+    fn assemble(
+        statics: SceneParts,
+        parts: Vec<DynamicPart>,
+        crowd: Option<InstancedCrowd>,
+    ) -> Result<DynamicScene, Error> {
         let static_vertices = statics.mesh.positions().len();
         let static_len = statics.mesh.len();
         // The dynamic triangles, part after part.
@@ -105,7 +147,11 @@ impl DynamicScene {
             start += rest.positions().len();
         }
         // The merged mesh and its shading parts.
-        let all = crate::generate::merged(&[&statics.mesh, &dynamic_mesh]);
+        let crowd_rest = crowd.as_ref().map(|c| c.walk.rest().clone());
+        let mut pieces = vec![&statics.mesh, &dynamic_mesh];
+        pieces.extend(crowd_rest.as_ref());
+        let all = crate::generate::merged(&pieces);
+        let crowd_start = static_vertices + dynamic_mesh.positions().len();
         let statics_mesh = statics.mesh;
         let mut materials = statics.materials;
         if materials.is_empty() {
@@ -113,6 +159,11 @@ impl DynamicScene {
         }
         let mut triangle_materials = statics.triangle_materials;
         triangle_materials.resize(static_len, 0);
+        // The crowd's material (its triangles come last, below).
+        let crowd_material = crowd.as_ref().map(|c| {
+            materials.push(c.material.clone());
+            materials.len() as u32 - 1
+        });
         for part in &parts {
             let base = materials.len() as u32;
             let count = part.animation.rest().len();
@@ -133,6 +184,9 @@ impl DynamicScene {
                 triangle_materials.extend(part.triangle_materials.iter().map(|&m| base + m));
             }
         }
+        if let (Some(c), Some(m)) = (&crowd, crowd_material) {
+            triangle_materials.extend(std::iter::repeat_n(m, c.walk.rest().len()));
+        }
         let uvs = statics.uvs.map(|mut uvs| {
             uvs.resize(all.len(), [Vec2::NAN; 3]);
             uvs
@@ -148,6 +202,21 @@ impl DynamicScene {
             lights: statics.lights,
         })?
         .with_derived_normals(DEFAULT_CREASE_DEGREES);
+        let crowd = match crowd {
+            Some(InstancedCrowd { walk, .. }) => {
+                // The top-level tree is over a few boxes: one worker.
+                let top = Builder::new(BuildConfig::default().with_threads(1));
+                let mut transforms = Vec::with_capacity(walk.crowd().len());
+                walk.crowd().transforms_at(0.0, &mut transforms)?;
+                Some(CrowdLayer {
+                    instances: Instances::from_crowd(walk.crowd(), 0.0, top)?,
+                    transforms,
+                    walk,
+                    start: crowd_start,
+                })
+            }
+            None => None,
+        };
         Ok(DynamicScene {
             scene,
             parts,
@@ -159,6 +228,8 @@ impl DynamicScene {
             dynamic_mesh,
             dynamic_tree: KdTree::empty(),
             positions,
+            crowd,
+            empty: KdTree::empty(),
         })
     }
 
@@ -172,7 +243,15 @@ impl DynamicScene {
             part.animation
                 .positions_at(time.clamp(0.0, 1.0), &mut dynamic[start..start + n]);
         }
-        self.dynamic_mesh.set_positions(dynamic)?;
+        self.dynamic_mesh
+            .set_positions(&dynamic[..self.dynamic_mesh.positions().len()])?;
+        if let Some(c) = &mut self.crowd {
+            c.walk
+                .positions_at(time.clamp(0.0, 1.0), &mut self.positions[c.start..]);
+            c.walk
+                .crowd()
+                .transforms_at(c.walk.seconds_at(time), &mut c.transforms)?;
+        }
         self.scene.set_positions(&self.positions)
     }
 
@@ -185,12 +264,26 @@ impl DynamicScene {
             self.static_tree = build_exact(&self.static_mesh, &config)?;
             self.static_builds += 1;
         }
-        builder.rebuild(&self.dynamic_mesh, &mut self.dynamic_tree)
+        builder.rebuild(&self.dynamic_mesh, &mut self.dynamic_tree)?;
+        if let Some(c) = &mut self.crowd {
+            c.instances.update(&c.transforms)?;
+        }
+        Ok(())
     }
 
-    /// Both trees, to trace as one (static triangles first).
-    pub fn layers(&self) -> Layers<'_, 2> {
-        Layers::new([&self.static_tree, &self.dynamic_tree])
+    /// The trees, to trace as one: static triangles first, then the moving
+    /// parts', then the instanced crowd's (an empty third layer without).
+    pub fn layers(&self) -> Layers<'_, 3> {
+        let crowd: &dyn Traceable = match &self.crowd {
+            Some(c) => &c.instances,
+            None => &self.empty,
+        };
+        Layers::new([&self.static_tree, &self.dynamic_tree, crowd])
+    }
+
+    /// The instanced crowd's two-level structure, if the scene has one.
+    pub fn instances(&self) -> Option<&Instances> {
+        self.crowd.as_ref().map(|c| &c.instances)
     }
 
     /// The scene to shade: every triangle, static then dynamic.
