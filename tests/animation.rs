@@ -7,7 +7,7 @@ mod common;
 use common::{assert_matches_brute_force, load_shared};
 use kdray::build::{BuildConfig, Builder};
 use kdray::generate::{icosphere, merged, rays_at};
-use kdray::kdtree::brute_force_intersect;
+use kdray::kdtree::{brute_force_intersect, BruteForce};
 use kdray::render::{Camera, RenderSettings, Renderer, Scene, Traceable};
 use kdray::scene::animation::{frame_time, Animation, Deform, Deformer, Keyframes};
 use kdray::scene::demo;
@@ -110,8 +110,8 @@ fn the_default_scene_traces_exactly_and_builds_its_static_tree_once() {
         scene.dynamic_tree().validate(scene.dynamic_mesh()).unwrap();
         // Both trees traced together answer as a loop over every triangle.
         let all = scene.scene().mesh();
-        let mut rays = rays_for(all, 10 + f as u64);
-        rays.extend(camera.rays());
+        let mut rays = rays_at(all.bounds(), 600, 10 + f as u64);
+        rays.extend(demo::default_camera(40, 30).rays());
         assert_matches_brute_force(
             &format!("default scene, frame {f}"),
             all,
@@ -170,4 +170,87 @@ fn a_moving_scene_renders_as_a_scene_of_its_positions() {
     let fresh = Scene::from_mesh(moved);
     assert_eq!(scene.normals(), fresh.normals());
     assert!(scene.set_positions(&[Vec3::ZERO]).is_err());
+}
+
+#[test]
+fn the_instanced_crowd_traces_as_its_brute_force_and_renders_as_the_flattened_one() {
+    let builder = Builder::new(BuildConfig::default().with_threads(2));
+    let mut flat = demo::default_scene().unwrap();
+    let mut inst = demo::default_scene_instanced().unwrap();
+    assert_eq!(flat.scene().mesh().len(), inst.scene().mesh().len());
+    let camera = demo::default_camera(96, 72);
+    let mut renderer = Renderer::new(RenderSettings::default(), 2).unwrap();
+    for f in [0, 3] {
+        let time = frame_time(f, FRAMES);
+        for s in [&mut flat, &mut inst] {
+            s.set_time(time).unwrap();
+            s.rebuild(&builder).unwrap();
+        }
+        // The same triangles, bit for bit, in the same order.
+        assert!(flat.scene().mesh() == inst.scene().mesh(), "frame {f}");
+        let instances = inst.instances().unwrap();
+        instances.validate().unwrap();
+        // Exact against the two-level brute force: static and moving parts
+        // by a loop over their triangles, the crowd by a loop over every
+        // copy and triangle in object space.
+        let static_mesh = inst.static_mesh();
+        let moving = inst.dynamic_mesh();
+        let base = (static_mesh.len() + moving.len()) as u32;
+        let layers = inst.layers();
+        let (fixed, moving_bf) = (BruteForce::new(static_mesh), BruteForce::new(moving));
+        for ray in crowd_rays(inst.scene().mesh(), base, 20 + f as u64) {
+            let mut want = fixed.intersect(&ray);
+            let candidates = [
+                moving_bf.intersect(&ray).map(|h| kdray::Hit {
+                    prim: h.prim + static_mesh.len() as u32,
+                    ..h
+                }),
+                instances.brute_force_intersect(&ray).map(|h| kdray::Hit {
+                    prim: h.prim + base,
+                    ..h
+                }),
+            ];
+            for h in candidates.into_iter().flatten() {
+                if want.is_none_or(|w| h.is_before(&w)) {
+                    want = Some(h);
+                }
+            }
+            assert_eq!(layers.intersect(&ray), want, "frame {f}, {ray:?}");
+            assert_eq!(layers.occluded(&ray), want.is_some(), "frame {f}, {ray:?}");
+        }
+        // The image: as the flattened crowd's but for rounding at edges.
+        let a = renderer
+            .render(&flat.layers(), flat.scene(), &camera)
+            .unwrap();
+        let b = renderer
+            .render(&inst.layers(), inst.scene(), &camera)
+            .unwrap();
+        let differ = a
+            .pixels()
+            .iter()
+            .zip(b.pixels())
+            .filter(|(x, y)| x != y)
+            .count();
+        assert!(
+            differ * 200 < a.pixels().len(),
+            "frame {f}: {differ} pixels differ"
+        );
+    }
+}
+
+/// 300 rays at the scene and 300 aimed at triangles from `first` on (the
+/// crowd's), through points inside them, from all around.
+fn crowd_rays(mesh: &Mesh, first: u32, seed: u64) -> Vec<Ray> {
+    let bounds = mesh.bounds();
+    let mut rays = rays_at(bounds, 300, seed);
+    let mut rng = kdray::generate::Rng::new(seed);
+    let span = mesh.len() - first as usize;
+    for _ in 0..300 {
+        let [a, b, c] = mesh.triangle(first as usize + rng.below(span));
+        let (u, v) = (rng.f32() * 0.5, rng.f32() * 0.5);
+        let target = a + (b - a) * u + (c - a) * v;
+        let origin = target + rng.direction() * bounds.extent().length();
+        rays.push(Ray::new(origin, target - origin));
+    }
+    rays
 }

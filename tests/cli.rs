@@ -254,5 +254,56 @@ fn no_arguments_animate_the_built_in_scene_into_out() {
         "{text}"
     );
     let frames = std::fs::read_dir(dir.join("out")).unwrap().count();
-    assert_eq!(frames, 12, "{text}");
+    assert_eq!(frames, 10, "{text}");
+}
+
+#[test]
+fn animate_a_crowd_flattened_and_instanced() {
+    let dir = scratch("crowd");
+    let model = dir.join("tet.obj");
+    std::fs::write(
+        &model,
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n",
+    )
+    .unwrap();
+    for extra in [&[][..], &["--instanced"][..]] {
+        let mut args: Vec<&std::ffi::OsStr> = vec![
+            "animate".as_ref(),
+            model.as_os_str(),
+            "--crowd".as_ref(),
+            "25".as_ref(),
+            "--frames".as_ref(),
+            "3".as_ref(),
+            "--every".as_ref(),
+            "0".as_ref(),
+            "--width".as_ref(),
+            "32".as_ref(),
+            "--height".as_ref(),
+            "32".as_ref(),
+        ];
+        args.extend(extra.iter().map(std::ffi::OsStr::new));
+        let out = kdray(&args);
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{}{text}", stderr(&out));
+        assert!(
+            text.contains("a crowd of 25") && text.contains("100 moving triangles"),
+            "{text}"
+        );
+    }
+    // A crowd with a deformer, or --instanced alone, is refused.
+    let out = kdray(&[
+        "animate".as_ref(),
+        model.as_os_str(),
+        "--crowd".as_ref(),
+        "4".as_ref(),
+        "--deform".as_ref(),
+        "wave".as_ref(),
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let out = kdray(&[
+        "animate".as_ref(),
+        model.as_os_str(),
+        "--instanced".as_ref(),
+    ]);
+    assert_fails_cleanly(&out, "--instanced needs --crowd");
 }

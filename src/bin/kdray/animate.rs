@@ -15,9 +15,10 @@ use kdray::build::{BuildConfig, Builder};
 use kdray::render::{Camera, Frame, Material, RenderSettings, Renderer, SceneParts};
 use kdray::runtime::WorkerPool;
 use kdray::scene::animation::{Animation, Deform, Deformer, Keyframes};
-use kdray::scene::dynamic::{DynamicPart, DynamicScene};
+use kdray::scene::crowd::Crowd;
+use kdray::scene::dynamic::{DynamicPart, DynamicScene, InstancedCrowd};
 use kdray::scene::{demo, obj};
-use kdray::{Aabb, Error, Mesh};
+use kdray::{Error, Mesh};
 
 /// Flags of `kdray animate`.
 #[derive(clap::Args, Debug, Clone)]
@@ -32,6 +33,16 @@ pub struct Args {
     /// Deform the model (default for a model: twist).
     #[arg(long, value_parser = ["twist", "wave", "explode"])]
     pub deform: Option<String>,
+    /// A crowd of N copies of the model walking their own paths (instead
+    /// of deforming it).
+    #[arg(long, value_name = "N", conflicts_with_all = ["deform", "keyframes"],
+          value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+    pub crowd: Option<u32>,
+    /// Trace the crowd (of --crowd, or the built-in scene's) as instances:
+    /// a top-level kd-tree over the copies' object trees, rebuilt every
+    /// frame, instead of one tree over every triangle.
+    #[arg(long)]
+    pub instanced: bool,
     /// Static geometry (an OBJ file with its materials), built once with
     /// the exact SAH builder and traced with the moving part.
     #[arg(long = "static", value_name = "FILE")]
@@ -66,8 +77,10 @@ impl Args {
             model: None,
             keyframes: None,
             deform: None,
+            crowd: None,
+            instanced: false,
             static_scene: None,
-            frames: 12,
+            frames: 10,
             output: PathBuf::from("out"),
             width: 512,
             height: 384,
@@ -118,7 +131,7 @@ pub fn run(args: &Args) -> Result<(), Error> {
     println!(
         "kdray animate: {what}: {} static + {} moving triangles, {} frames at {} x {}, {} threads",
         scene.static_mesh().len(),
-        scene.dynamic_mesh().len(),
+        scene.scene().mesh().len() - scene.static_mesh().len(),
         args.frames,
         camera.width,
         camera.height,
@@ -174,43 +187,72 @@ pub fn run(args: &Args) -> Result<(), Error> {
 fn make_scene(args: &Args) -> Result<(DynamicScene, Camera, String), Error> {
     let (w, h) = (args.width, args.height);
     if args.model.is_none() && args.keyframes.is_none() {
-        if args.deform.is_some() || args.static_scene.is_some() {
+        if args.deform.is_some() || args.static_scene.is_some() || args.crowd.is_some() {
             return Err(Error::Config {
                 field: "model",
-                message: "--deform and --static need a model or --keyframes".into(),
+                message: "--deform, --crowd and --static need a model or --keyframes".into(),
             });
         }
-        return Ok((
-            demo::default_scene()?,
-            demo::default_camera(w, h),
-            "the built-in scene".into(),
-        ));
+        let (scene, what) = if args.instanced {
+            (
+                demo::default_scene_instanced()?,
+                "the built-in scene, its crowd instanced",
+            )
+        } else {
+            (demo::default_scene()?, "the built-in scene")
+        };
+        return Ok((scene, demo::default_camera(w, h), what.into()));
     }
-    // The moving part.
-    let (animation, what): (Box<dyn Animation + Send + Sync>, String) =
-        if let Some(dir) = &args.keyframes {
-            let keys = Keyframes::load_dir(dir)?;
-            let what = format!("{} keyframes from {}", keys.len(), dir.display());
-            match &args.deform {
-                Some(name) => (
-                    Box::new(Deformer::new(keys.rest(), Deform::by_name(name)?)?),
-                    format!("{what}, the first deformed by {name}"),
-                ),
-                None => (Box::new(keys), what),
+    if args.instanced && args.crowd.is_none() {
+        return Err(Error::Config {
+            field: "instanced",
+            message: "--instanced needs --crowd N (or the built-in scene)".into(),
+        });
+    }
+    // The moving part: keyframes, a deformed model, or a crowd of it
+    // (flattened into the moving part, or instanced beside it).
+    let mut crowd = None;
+    let mut parts = Vec::new();
+    let what = if let Some(dir) = &args.keyframes {
+        let keys = Keyframes::load_dir(dir)?;
+        let what = format!("{} keyframes from {}", keys.len(), dir.display());
+        let (animation, what): (Box<dyn Animation + Send + Sync>, String) = match &args.deform {
+            Some(name) => (
+                Box::new(Deformer::new(keys.rest(), Deform::by_name(name)?)?),
+                format!("{what}, the first deformed by {name}"),
+            ),
+            None => (Box::new(keys), what),
+        };
+        parts.push(DynamicPart::new(animation));
+        what
+    } else {
+        let path = args.model.as_ref().expect("a model or keyframes");
+        let mesh = obj::load_mesh(path)?;
+        if let Some(n) = args.crowd {
+            let walk = crowd_of(mesh, n as usize)?;
+            let what = format!("a crowd of {n} x {}", path.display());
+            if args.instanced {
+                crowd = Some(walk);
+                format!("{what}, instanced")
+            } else {
+                parts.push(DynamicPart::new(Box::new(walk)));
+                what
             }
         } else {
-            let path = args.model.as_ref().expect("a model or keyframes");
-            let mesh = obj::load_mesh(path)?;
             let name = args.deform.as_deref().unwrap_or("twist");
-            (
-                Box::new(Deformer::new(&mesh, Deform::by_name(name)?)?),
-                format!("{} under {name}", path.display()),
-            )
-        };
-    let moving_bounds = animation.rest().bounds();
-    let part = DynamicPart::with_material(animation, Material::default());
+            let deformer = Deformer::new(&mesh, Deform::by_name(name)?)?;
+            parts.push(DynamicPart::new(Box::new(deformer)));
+            format!("{} under {name}", path.display())
+        }
+    };
+    let moving_bounds = match &crowd {
+        Some(walk) => walk.rest().bounds(),
+        None => parts.iter().fold(kdray::Aabb::EMPTY, |b, p| {
+            b.union(p.animation.rest().bounds())
+        }),
+    };
     // The static part: a file, or nothing.
-    let statics = match &args.static_scene {
+    let mut statics = match &args.static_scene {
         Some(path) => {
             let loaded = obj::load_scene(path)?;
             for warning in &loaded.warnings {
@@ -218,19 +260,34 @@ fn make_scene(args: &Args) -> Result<(DynamicScene, Camera, String), Error> {
             }
             loaded.scene.into_parts()
         }
-        None => SceneParts {
-            mesh: Mesh::default(),
-            ..SceneParts::default()
-        },
+        None => SceneParts::default(),
     };
     // Look at the moving part (where the action is) and light it.
-    let mut statics = statics;
-    let bounds: Aabb = moving_bounds;
     if statics.lights.is_empty() {
-        statics.lights = Camera::standard_lights(bounds, 1);
+        statics.lights = Camera::standard_lights(moving_bounds, 1);
     }
-    let camera = Camera::standard_view(bounds, w, h);
-    Ok((DynamicScene::new(statics, vec![part])?, camera, what))
+    let camera = Camera::standard_view(moving_bounds, w, h);
+    let scene = match crowd {
+        Some(walk) => DynamicScene::with_instanced_crowd(
+            statics,
+            parts,
+            InstancedCrowd {
+                walk,
+                material: Material::default(),
+            },
+        )?,
+        None => DynamicScene::new(statics, parts)?,
+    };
+    Ok((scene, camera, what))
+}
+
+/// `n` copies of `model` walking 8 seconds over the animation, each in a
+/// cell three footprints wide.
+fn crowd_of(model: Mesh, n: usize) -> Result<kdray::scene::crowd::CrowdWalk, Error> {
+    let b = model.bounds();
+    let footprint = 0.5 * b.extent().x.max(b.extent().z).max(f32::MIN_POSITIVE);
+    let cols = (n as f64).sqrt().ceil() as f32;
+    Crowd::new(model, n, 1.5 * footprint * cols, 7)?.walk(8.0)
 }
 
 /// Write frame `f` as `frame-NNNNN.png` in `dir`.
