@@ -6,13 +6,17 @@ use super::prims::PrimBoxes;
 use super::split::{Params, Split};
 use crate::geometry::Aabb;
 
-/// Scratch arrays of the sweep, kept between nodes.
+/// Scratch array of the sweep, kept between nodes.
 #[derive(Debug, Default, Clone)]
 pub struct ExactScratch {
-    lows: Vec<u32>,
-    highs: Vec<u32>,
-    planar: Vec<u32>,
+    events: Vec<u64>,
 }
+
+/// Event kinds, in the order they sort at one position: a box's high end,
+/// a box lying in the plane, a box's low end.
+const END: u64 = 0;
+const PLANAR: u64 = 1;
+const START: u64 = 2;
 
 /// A `u32` whose order is the order of the float (for non-NaN values, with
 /// -0 taken as +0), so the sweep sorts integers.
@@ -36,16 +40,26 @@ fn from_order_key(k: u32) -> f32 {
     }
 }
 
+/// An event: the position's order key above its kind.
+#[inline]
+fn event(pos: f32, kind: u64) -> u64 {
+    u64::from(order_key(pos)) << 2 | kind
+}
+
 impl ExactScratch {
     /// Heap bytes held.
     pub fn capacity_bytes(&self) -> usize {
-        (self.lows.capacity() + self.highs.capacity() + self.planar.capacity()) * 4
+        self.events.capacity() * 8
     }
 }
 
 /// The best split over every box boundary of `prims` within `cell`, with
 /// the counts the splitting pass will find: left = `lo < pos` or lying in
 /// the plane, right = `hi > pos`.
+///
+/// One sorted event list per axis (Wald and Havran's sweep): at each
+/// position, `left` counts the boxes starting before it and those lying in
+/// it, `right` those ending after it.
 pub fn find_split_exact(
     params: &Params,
     boxes: &PrimBoxes,
@@ -56,63 +70,45 @@ pub fn find_split_exact(
     let n = prims.len();
     let inv_area = 1.0 / cell.surface_area();
     let mut best = Split::INVALID;
+    let events = &mut scratch.events;
     for a in 0..3 {
         let (cmin, cmax) = (cell.min[a], cell.max[a]);
-        scratch.lows.clear();
-        scratch.highs.clear();
-        scratch.planar.clear();
+        // The clipped boxes' events on this axis.
+        events.clear();
         for &p in prims {
             let lo = boxes.min[a][p as usize].max(cmin);
             let hi = boxes.max[a][p as usize].min(cmax);
-            scratch.lows.push(order_key(lo));
-            scratch.highs.push(order_key(hi));
             if lo == hi {
-                scratch.planar.push(order_key(lo));
+                events.push(event(lo, PLANAR));
+            } else {
+                events.push(event(lo, START));
+                events.push(event(hi, END));
             }
         }
-        scratch.lows.sort_unstable();
-        scratch.highs.sort_unstable();
-        scratch.planar.sort_unstable();
-        let (lows, highs, planar) = (&scratch.lows, &scratch.highs, &scratch.planar);
-        // Sweep the candidates in increasing order: every low and high.
-        let (mut il, mut ih, mut ip) = (0usize, 0usize, 0usize);
-        while il < n || ih < n {
-            let pos = match (lows.get(il), highs.get(ih)) {
-                (Some(&l), Some(&h)) => l.min(h),
-                (Some(&l), None) => l,
-                (None, Some(&h)) => h,
-                (None, None) => break,
-            };
-            // Lows strictly below pos are left.
-            while il < n && lows[il] < pos {
-                il += 1;
+        events.sort_unstable();
+        // Sweep the positions in increasing order.
+        let (mut started, mut ended) = (0usize, 0usize);
+        let mut i = 0;
+        while i < events.len() {
+            let key = events[i] >> 2;
+            let mut count = [0usize; 3];
+            while i < events.len() && events[i] >> 2 == key {
+                count[(events[i] & 3) as usize] += 1;
+                i += 1;
             }
-            let below = il;
-            // Highs at or below pos are not right.
-            while ih < n && highs[ih] <= pos {
-                ih += 1;
-            }
-            while ip < planar.len() && planar[ip] < pos {
-                ip += 1;
-            }
-            let mut in_plane = 0;
-            while ip + in_plane < planar.len() && planar[ip + in_plane] == pos {
-                in_plane += 1;
-            }
-            let left = below + in_plane;
-            let right = n - ih;
+            let [ends, planar, starts] = count;
+            let left = started + planar;
+            let right = n - ended - ends - planar;
             best.keep_better(params.candidate(
                 cell,
                 inv_area,
                 a,
-                from_order_key(pos),
+                from_order_key(key as u32),
                 left as f32,
                 right as f32,
             ));
-            // Step past every low equal to pos.
-            while il < n && lows[il] <= pos {
-                il += 1;
-            }
+            started += starts + planar;
+            ended += ends + planar;
         }
     }
     best
