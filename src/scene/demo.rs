@@ -362,7 +362,11 @@ mod tests {
             .unwrap()
             .iter()
             .map(|p| p.animation.rest().len())
-            .sum();
+            .sum::<usize>()
+            + crowd().unwrap().rest().len();
+        assert!((150_000..250_000).contains(&moving), "{moving} moving");
         assert_eq!(default_mesh().unwrap().len(), hall.mesh.len() + moving);
+        let scene = default_scene().unwrap();
+        assert_eq!(scene.scene().mesh().len(), hall.mesh.len() + moving);
     }
 }
