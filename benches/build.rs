@@ -7,6 +7,7 @@
 mod util;
 
 use kdray::build::{build_exact, BuildConfig, Builder};
+use kdray::metrics::{peak_bytes, sah_ratio};
 use kdray::runtime::CountingAllocator;
 use kdray::{KdTree, Mesh};
 use util::*;
@@ -20,10 +21,8 @@ fn fast(threads: usize) -> BuildConfig {
 
 /// Peak heap bytes a first build takes beyond what was live before it.
 fn peak_build_bytes(config: BuildConfig, mesh: &Mesh) -> (usize, KdTree) {
-    let before = ALLOC.live_bytes();
-    ALLOC.reset_peak();
-    let tree = Builder::new(config).build(mesh).unwrap();
-    (ALLOC.peak_bytes() - before, tree)
+    let (tree, peak) = peak_bytes(&ALLOC, || Builder::new(config).build(mesh).unwrap());
+    (peak, tree)
 }
 
 fn main() {
@@ -70,7 +69,7 @@ fn main() {
         println!(
             "| {name} | {} | {fast_ms:.1} | {fast_sah:.2} | {exact_ms:.0} | {exact_sah:.2} | {:.3} | {:.0}x |",
             mesh.len(),
-            fast_sah / exact_sah,
+            sah_ratio(&tree, &exact),
             exact_ms / fast_ms
         );
     }

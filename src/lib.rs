@@ -23,6 +23,7 @@ mod error;
 pub mod generate;
 pub mod geometry;
 pub mod kdtree;
+pub mod metrics;
 pub mod render;
 pub mod scene;
 #[cfg(feature = "proptest")]

@@ -2,25 +2,9 @@
 //! protocol's meshes, and a check against brute force before any timing.
 #![allow(dead_code)]
 
-use std::hint::black_box;
-use std::time::Instant;
-
 use kdray::kdtree::BruteForce;
+pub use kdray::metrics::median_ms;
 use kdray::{generate, KdTree, Mesh};
-
-/// Median wall-clock milliseconds of `runs` calls of `f` after one warm-up.
-pub fn median_ms<T>(runs: usize, mut f: impl FnMut() -> T) -> f64 {
-    black_box(f());
-    let mut times: Vec<f64> = (0..runs.max(1))
-        .map(|_| {
-            let t = Instant::now();
-            black_box(f());
-            t.elapsed().as_secs_f64() * 1e3
-        })
-        .collect();
-    times.sort_by(f64::total_cmp);
-    times[times.len() / 2]
-}
 
 /// True when the bench was asked for its quick mode (`-- --quick` or
 /// `KDRAY_BENCH_QUICK=1`).
