@@ -79,11 +79,7 @@ impl HitMismatch {
     /// Compare `hits` with `reference`, ray by ray (both in ray order, of
     /// the same length).
     pub fn between(reference: &[Option<Hit>], hits: &[Option<Hit>]) -> HitMismatch {
-        assert_eq!(
-            reference.len(),
-            hits.len(),
-            "one hit of each side per ray"
-        );
+        assert_eq!(reference.len(), hits.len(), "one hit of each side per ray");
         let mut m = HitMismatch {
             rays: reference.len(),
             ..HitMismatch::default()
@@ -149,24 +145,32 @@ pub fn hit_mismatch(tree: &KdTree, reference: &BruteForce, rays: &[Ray]) -> HitM
     let mut m = HitMismatch::default();
     for ray in rays {
         m.rays += 1;
-        m.record(reference.intersect(ray).as_ref(), tree.intersect(ray).as_ref());
+        m.record(
+            reference.intersect(ray).as_ref(),
+            tree.intersect(ray).as_ref(),
+        );
     }
     m
 }
 
 /// Median wall-clock milliseconds of `runs` (at least 1) calls of `f`, after
 /// one untimed warm-up call.
-pub fn median_ms<T>(runs: usize, mut f: impl FnMut() -> T) -> f64 {
-    black_box(f());
+pub fn median_ms<T>(runs: usize, f: impl FnMut() -> T) -> f64 {
+    timed_median(runs, f).0
+}
+
+/// [`median_ms`], and what the last call returned.
+pub fn timed_median<T>(runs: usize, mut f: impl FnMut() -> T) -> (f64, T) {
+    let mut last = black_box(f());
     let mut times: Vec<f64> = (0..runs.max(1))
         .map(|_| {
             let t = Instant::now();
-            black_box(f());
+            last = black_box(f());
             t.elapsed().as_secs_f64() * 1e3
         })
         .collect();
     times.sort_by(f64::total_cmp);
-    times[times.len() / 2]
+    (times[times.len() / 2], last)
 }
 
 /// Run `f` and return its result with the most heap bytes that were live
@@ -190,7 +194,7 @@ pub fn pareto_front(points: &[(f64, f64)]) -> Vec<bool> {
         |a: &(f64, f64), b: &(f64, f64)| a.0 <= b.0 && a.1 <= b.1 && (a.0 < b.0 || a.1 < b.1);
     points
         .iter()
-        .map(|p| !(p.0.is_nan() || p.1.is_nan()) && !points.iter().any(|q| dominates(q, p)))
+        .map(|p| !(p.0.is_nan() || p.1.is_nan() || points.iter().any(|q| dominates(q, p))))
         .collect()
 }
 
@@ -304,8 +308,22 @@ mod tests {
                 v: 0.0,
             })
         };
-        let reference = [None, hit(1, 1.0), None, hit(1, 1.0), hit(1, 1.0), hit(2, 100.0)];
-        let hits = [None, None, hit(1, 1.0), hit(3, 1.0), hit(1, 1.1), hit(2, 100.0005)];
+        let reference = [
+            None,
+            hit(1, 1.0),
+            None,
+            hit(1, 1.0),
+            hit(1, 1.0),
+            hit(2, 100.0),
+        ];
+        let hits = [
+            None,
+            None,
+            hit(1, 1.0),
+            hit(3, 1.0),
+            hit(1, 1.1),
+            hit(2, 100.0005),
+        ];
         let m = HitMismatch::between(&reference, &hits);
         assert_eq!(
             (m.rays, m.missed, m.extra, m.other_prim, m.distance),

@@ -1,16 +1,26 @@
-//! The kdray command line: `kdray render MODEL.obj -o out.png`.
+//! The kdray command line: `kdray render MODEL.obj -o out.png`, `kdray
+//! bench [MESH ...]`.
 //!
 //! Each subcommand lives in its own module under `src/bin/kdray/` with an
 //! `Args` struct (its flags) and a `run` function; `main` only dispatches,
 //! prints errors and sets the exit code. Errors go to stderr with exit
 //! code 1 (usage errors: clap's code 2); a panic prints one line, no trace.
 
+#[path = "kdray/bench/mod.rs"]
+mod bench;
 #[path = "kdray/render.rs"]
 mod render;
 
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use kdray::runtime::CountingAllocator;
+
+/// Counts heap bytes, for the peak build memory of `kdray bench` (a few
+/// relaxed atomic adds per allocation; the builder and the renderer reuse
+/// their buffers, so they hardly allocate).
+#[global_allocator]
+static ALLOC: CountingAllocator = CountingAllocator::new();
 
 /// Parallel SAH kd-trees and a packet ray tracer.
 #[derive(Parser, Debug)]
@@ -25,6 +35,10 @@ struct Cli {
 enum Command {
     /// Render an OBJ model to a PNG image from the standard view.
     Render(render::Args),
+    /// Measure builders and rendering per the benchmark protocol: build
+    /// time, tree quality, render speed, memory and correctness, and a sweep
+    /// of build time against tree quality.
+    Bench(bench::Args),
 }
 
 fn main() -> ExitCode {
@@ -33,8 +47,9 @@ fn main() -> ExitCode {
         eprintln!("kdray: internal error: {info}");
     }));
     let cli = Cli::parse();
-    let result = match &cli.command {
-        Command::Render(args) => render::run(args),
+    let result: Result<(), Box<dyn std::error::Error>> = match &cli.command {
+        Command::Render(args) => render::run(args).map_err(Into::into),
+        Command::Bench(args) => bench::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,248 @@
+//! `kdray bench --plot FILE.svg`: two panels, drawn with plotters' SVG
+//! backend (text is left to the SVG viewer, so no font files are needed):
+//! build ms against SAH ratio over the sweep, Pareto-optimal points filled
+//! and joined, and time to image against thread count for each mesh.
+
+use std::ops::Range;
+use std::path::Path;
+
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::*;
+
+use kdray::Error;
+
+use super::figures::Row;
+use super::sweep::SweepPoint;
+use super::OutFile;
+
+/// Size of the whole picture in pixels.
+const SIZE: (u32, u32) = (1400, 620);
+
+/// Create the plot file; only `.svg` names are accepted.
+pub fn create(path: &Path) -> Result<OutFile, Error> {
+    let svg = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("svg"));
+    if !svg {
+        return Err(Error::Config {
+            field: "--plot",
+            message: format!(
+                "{}: plots are drawn as SVG (a PNG would need system fonts); \
+                 give a file name ending in .svg",
+                path.display()
+            ),
+        });
+    }
+    OutFile::create(path)
+}
+
+/// The meshes in first-seen order.
+fn mesh_names<'a>(names: impl Iterator<Item = &'a str>) -> Vec<&'a str> {
+    let mut out: Vec<&str> = Vec::new();
+    for n in names {
+        if !out.contains(&n) {
+            out.push(n);
+        }
+    }
+    out
+}
+
+/// The range of `log10` of the positive values, widened by `pad` decades
+/// on both sides, never empty: log axes are drawn as linear axes over
+/// `log10` with [`decimal`] labels, whose ticks fall where they are needed.
+fn log10_range(values: impl Iterator<Item = f64>, pad: f64) -> Range<f64> {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v.log10()), hi.max(v.log10()))
+        });
+    if lo > hi {
+        return 0.0..1.0;
+    }
+    let pad = pad.max((0.3 - (hi - lo)) / 2.0);
+    lo - pad..hi + pad
+}
+
+/// The label of a `log10` axis position: `10^v` to two significant digits.
+fn decimal(v: &f64) -> String {
+    let x = 10f64.powf(*v);
+    let digits = (1 - x.log10().floor() as i32).max(0) as usize;
+    format!("{x:.digits$}")
+}
+
+/// `lo..hi` of the values with a margin of 8%, never empty.
+fn linear_range(values: impl Iterator<Item = f64>) -> Range<f64> {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
+    if lo > hi {
+        return 0.0..1.0;
+    }
+    let margin = ((hi - lo) * 0.08).max(1e-3 * hi.abs().max(1.0));
+    lo - margin..hi + margin
+}
+
+/// Both panels as SVG text.
+pub fn svg(rows: &[Row], points: &[SweepPoint]) -> Result<String, String> {
+    let err = |e: &dyn std::fmt::Display| e.to_string();
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let (left, right) = root.split_horizontally(SIZE.0 * 11 / 20);
+        draw_sweep(&left, points).map_err(|e| err(&e))?;
+        draw_threads(&right, rows).map_err(|e| err(&e))?;
+        root.present().map_err(|e| err(&e))?;
+    }
+    Ok(svg)
+}
+
+type Area<'a> = DrawingArea<SVGBackend<'a>, plotters::coord::Shift>;
+type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+type DrawError = DrawingAreaErrorKind<std::io::Error>;
+
+/// One axis of a chart: its range, description, about how many labels, and
+/// how a label is written.
+struct Axis<'f> {
+    range: Range<f64>,
+    desc: &'static str,
+    labels: usize,
+    format: &'f dyn Fn(&f64) -> String,
+}
+
+/// A chart on `area` with its caption and axes drawn.
+fn chart<'a, 'b>(
+    area: &'a Area<'b>,
+    caption: &str,
+    x: Axis<'_>,
+    y: Axis<'_>,
+) -> Result<Chart<'a, 'b>, DrawError> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 20))
+        .margin(16)
+        .x_label_area_size(44)
+        .y_label_area_size(64)
+        .build_cartesian_2d(x.range, y.range)?;
+    chart
+        .configure_mesh()
+        .x_desc(x.desc)
+        .y_desc(y.desc)
+        .x_labels(x.labels)
+        .y_labels(y.labels)
+        .x_label_formatter(x.format)
+        .y_label_formatter(y.format)
+        .draw()?;
+    Ok(chart)
+}
+
+/// The legend box of a chart whose series have labels.
+fn legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>) -> Result<(), DrawError> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+}
+
+/// Build ms (log) against SAH ratio, one colour per mesh; the Pareto front
+/// filled, joined and labelled.
+fn draw_sweep(area: &Area<'_>, points: &[SweepPoint]) -> Result<(), DrawError> {
+    let x = Axis {
+        range: log10_range(points.iter().map(|p| p.build_ms), 0.08),
+        desc: "build ms (log scale)",
+        labels: 10,
+        format: &decimal,
+    };
+    let y = Axis {
+        range: linear_range(points.iter().map(|p| p.sah_ratio)),
+        desc: "SAH cost / exact builder's",
+        labels: 10,
+        format: &|v| format!("{v:.2}"),
+    };
+    let caption = "Sweep: build time against tree quality (filled: Pareto front)";
+    let mut chart = chart(area, caption, x, y)?;
+    if points.is_empty() {
+        chart.draw_series(std::iter::once(Text::new(
+            "no sweep (--no-sweep, or every mesh over 200,000 triangles)",
+            (chart.x_range().start + 0.05, chart.y_range().end - 0.1),
+            ("sans-serif", 16),
+        )))?;
+    }
+    for (i, mesh) in mesh_names(points.iter().map(|p| p.mesh.as_str()))
+        .into_iter()
+        .enumerate()
+    {
+        let color = Palette99::pick(i).to_rgba();
+        let mine: Vec<&SweepPoint> = points.iter().filter(|p| p.mesh == mesh).collect();
+        let at = |p: &SweepPoint| (p.build_ms.log10(), p.sah_ratio);
+        let mut front: Vec<(f64, f64)> = mine.iter().filter(|p| p.pareto).map(|p| at(p)).collect();
+        front.sort_by(|a, b| a.0.total_cmp(&b.0));
+        chart
+            .draw_series(LineSeries::new(front, color.stroke_width(2)))?
+            .label(format!("{mesh} ({} threads)", mine[0].threads))
+            .legend(move |(x, y)| Circle::new((x + 10, y), 5, color.filled()));
+        chart.draw_series(mine.iter().map(|p| {
+            let style = if p.pareto {
+                color.filled()
+            } else {
+                color.stroke_width(1)
+            };
+            Circle::new(at(p), 5, style)
+        }))?;
+        chart.draw_series(mine.iter().filter(|p| p.pareto).map(|p| {
+            EmptyElement::at(at(p))
+                + Text::new(
+                    format!("{} {}", p.knob, p.value),
+                    (7, -14),
+                    ("sans-serif", 12).into_font().color(&BLACK),
+                )
+        }))?;
+    }
+    legend(&mut chart)
+}
+
+/// Time to image (log) against threads for the fast builder, one line per
+/// mesh.
+fn draw_threads(area: &Area<'_>, rows: &[Row]) -> Result<(), DrawError> {
+    let fast: Vec<&Row> = rows.iter().filter(|r| r.builder == "fast").collect();
+    let max_threads = fast.iter().map(|r| r.threads).max().unwrap_or(1);
+    let x = Axis {
+        range: 0.5..max_threads as f64 + 0.5,
+        desc: "threads",
+        labels: max_threads.min(16) + 1,
+        format: &|v| {
+            if (v - v.round()).abs() < 1e-9 && *v >= 1.0 {
+                format!("{v:.0}")
+            } else {
+                String::new()
+            }
+        },
+    };
+    let y = Axis {
+        range: log10_range(fast.iter().map(|r| r.image_ms), 0.1),
+        desc: "ms (log scale)",
+        labels: 10,
+        format: &decimal,
+    };
+    let caption = "Time to image (fast build + frame with shadows)";
+    let mut chart = chart(area, caption, x, y)?;
+    for (i, mesh) in mesh_names(fast.iter().map(|r| r.mesh.as_str()))
+        .into_iter()
+        .enumerate()
+    {
+        let color = Palette99::pick(i).to_rgba();
+        let line: Vec<(f64, f64)> = fast
+            .iter()
+            .filter(|r| r.mesh == mesh)
+            .map(|r| (r.threads as f64, r.image_ms.log10()))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(line.clone(), color.stroke_width(2)))?
+            .label(mesh.to_owned())
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2)));
+        chart.draw_series(line.into_iter().map(|p| Circle::new(p, 4, color.filled())))?;
+    }
+    legend(&mut chart)
+}
