@@ -38,6 +38,19 @@ fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
+/// The stdout of a run that must succeed.
+fn succeeded(out: &Output) -> String {
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert_eq!(out.status.code(), Some(0), "{}\n{text}", stderr(out));
+    text
+}
+
+fn assert_contains_all(text: &str, keys: &[&str]) {
+    for key in keys {
+        assert!(text.contains(key), "no {key:?} in\n{text}");
+    }
+}
+
 /// A failed run: exit code 1, one `kdray: error:` message naming `needle`,
 /// no panic, no backtrace.
 fn assert_fails_cleanly(out: &Output, needle: &str) {
@@ -128,19 +141,18 @@ fn stats_report_times_and_counters() {
         "0".as_ref(),
         "--stats".as_ref(),
     ]);
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
-    for key in [
-        "build",
-        "render",
-        "Mrays/s",
-        "primary    4096",
-        "shadow     0",
-        "reflection 0",
-        "textures",
-    ] {
-        assert!(text.contains(key), "no {key:?} in {text}");
-    }
+    assert_contains_all(
+        &succeeded(&out),
+        &[
+            "build",
+            "render",
+            "Mrays/s",
+            "primary    4096",
+            "shadow     0",
+            "reflection 0",
+            "textures",
+        ],
+    );
 }
 
 #[test]
@@ -153,4 +165,139 @@ fn bad_flags_are_usage_errors() {
     ]);
     assert_eq!(out.status.code(), Some(2));
     assert!(!stderr(&out).contains("panicked"));
+}
+
+/// An OBJ file of `mesh` in `dir`.
+fn write_obj(dir: &Path, name: &str, mesh: &kdray::Mesh) -> PathBuf {
+    use std::fmt::Write as _;
+    let mut text = String::new();
+    for p in mesh.positions() {
+        writeln!(text, "v {} {} {}", p.x, p.y, p.z).unwrap();
+    }
+    for t in mesh.triangles() {
+        writeln!(text, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1).unwrap();
+    }
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn args<'a>(list: &'a [&'a str]) -> Vec<&'a std::ffi::OsStr> {
+    list.iter().map(|s| s.as_ref()).collect()
+}
+
+/// `kdray bench --quick` on 320 triangles: both tables, every figure, a CSV
+/// that parses with the exact tree's SAH ratio at 1 and no mismatch, and an
+/// SVG plot.
+#[test]
+fn bench_quick_on_a_tiny_mesh() {
+    let dir = scratch("bench");
+    let model = write_obj(&dir, "tiny.obj", &kdray::generate::icosphere(2));
+    let (csv, svg) = (dir.join("out.csv"), dir.join("out.svg"));
+    let mut list = vec![
+        "bench".as_ref(),
+        "--quick".as_ref(),
+        "--no-builtin".as_ref(),
+    ];
+    list.push(model.as_os_str());
+    list.extend(args(&["--threads", "1,2", "--size", "32", "--csv"]));
+    list.push(csv.as_os_str());
+    list.push("--plot".as_ref());
+    list.push(svg.as_os_str());
+    let text = succeeded(&kdray(&list));
+    assert_contains_all(
+        &text,
+        &[
+            "## tiny: 320 triangles",
+            "| builder | threads | build ms | speedup | SAH cost | SAH / exact",
+            "| fast | 1 |",
+            "| fast | 2 |",
+            "| exact | 2 |",
+            "### tiny: sweep at 2 threads",
+            "| bins | 8 |",
+            "| skipping | off |",
+            "| exact threshold | 512 |",
+            "| cluster k | 4 |",
+            "| task pool | 1 |",
+            "| builder | build_exact | ",
+            "Pareto front: ",
+            "0 / 1,024 |",
+        ],
+    );
+    // The exact tree is the Pareto point of best quality.
+    let exact = text
+        .lines()
+        .find(|l| l.starts_with("| builder | build_exact"))
+        .unwrap();
+    assert!(
+        exact.contains("| 1.000 |") && exact.ends_with("| * |"),
+        "{exact}"
+    );
+
+    let table = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = table.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 3 + 19, "3 figure rows and 19 sweep points");
+    for row in &rows {
+        assert_eq!(row.len(), header.len(), "{row:?}");
+        assert_eq!(row[col("mismatch")], "0", "{row:?}");
+        assert_eq!(row[col("mismatch_rays")], "1024", "{row:?}");
+        let ms: f64 = row[col("build_ms")].parse().unwrap();
+        assert!(ms > 0.0, "{row:?}");
+    }
+    let exact = rows
+        .iter()
+        .find(|r| r[col("table")] == "figures" && r[col("builder")] == "exact")
+        .unwrap();
+    assert_eq!(exact[col("sah_ratio")], "1.000000");
+    assert!(rows.iter().any(|r| r[col("pareto")] == "true"));
+    for name in [
+        "primary_mrays",
+        "shadow_mrays",
+        "image_ms",
+        "peak_bytes_per_triangle",
+    ] {
+        let v: f64 = exact[col(name)].parse().unwrap();
+        assert!(v > 0.0, "{name} = {v}");
+    }
+
+    let plot = std::fs::read_to_string(&svg).unwrap();
+    assert!(
+        plot.starts_with("<svg") && plot.contains("Pareto front"),
+        "{plot:.200}"
+    );
+}
+
+#[test]
+fn bench_flags_are_checked() {
+    // Thread lists: a usage error naming the flag.
+    for threads in ["0,abc", "0", "1,,2", "2000"] {
+        let out = kdray(&args(&["bench", "--quick", "--threads", threads]));
+        assert_eq!(out.status.code(), Some(2), "--threads {threads}");
+        assert!(stderr(&out).contains("--threads"), "{}", stderr(&out));
+        assert!(!stderr(&out).contains("panicked"));
+    }
+    let dir = scratch("bench-flags");
+    // Only SVG plots, said before anything is measured.
+    let png = dir.join("plot.png");
+    let mut list = args(&["bench", "--quick", "--plot"]);
+    list.push(png.as_os_str());
+    assert_fails_cleanly(&kdray(&list), ".svg");
+    // Nothing to measure.
+    assert_fails_cleanly(
+        &kdray(&args(&["bench", "--quick", "--no-builtin"])),
+        "nothing to measure",
+    );
+    // A mesh that is not there.
+    let missing = dir.join("absent.obj");
+    let mut list = args(&["bench", "--quick", "--no-builtin"]);
+    list.push(missing.as_os_str());
+    assert_fails_cleanly(&kdray(&list), "absent.obj");
+    // A CSV file that cannot be written.
+    let csv = dir.join("no-such-dir").join("out.csv");
+    let mut list = args(&["bench", "--quick", "--csv"]);
+    list.push(csv.as_os_str());
+    assert_fails_cleanly(&kdray(&list), "out.csv");
 }

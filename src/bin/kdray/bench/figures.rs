@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use kdray::build::{build_exact, BuildConfig, Builder};
 use kdray::kdtree::BruteForce;
-use kdray::metrics::{median_ms, peak_bytes, ratio, timed_median, HitMismatch};
+use kdray::metrics::{peak_bytes, ratio, timed_median, HitMismatch};
 use kdray::render::{Camera, PointLight, RenderSettings, Renderer, Scene};
 use kdray::runtime::WorkerPool;
 use kdray::{Error, Hit, KdTree, Mesh, Ray};
@@ -219,8 +219,8 @@ fn measure_builder(
     let triangles = case.mesh().len();
     let mismatch = case.check(pool, &first)?;
     let mut tree = first;
-    let build_ms = median_ms(runs.builds, || rebuild(case.mesh(), &mut tree));
-    rebuild(case.mesh(), &mut tree)?;
+    let (build_ms, last) = timed_median(runs.builds, || rebuild(case.mesh(), &mut tree));
+    last?;
     let sah_cost = tree.stats().sah_cost;
     let mut renderer = Renderer::with_pool(pool.clone(), RenderSettings::default());
     let primary_mrays = case.mrays(&mut renderer, &tree, false, runs.frames)?;
@@ -260,7 +260,7 @@ pub fn measure(
     let runs = Runs {
         builds: effort.exact_builds,
         frames: effort.frames,
-        images: effort.exact_builds,
+        images: effort.exact_builds.min(effort.frames),
     };
     let exact = measure_builder(case, "exact", pool, first, runs, &|mesh, tree| {
         *tree = build_exact(mesh, &config)?;

@@ -40,15 +40,18 @@ Meshes: the built-in scene (unless --no-builtin), then each MESH file; a file \
 named stanford-bunny.obj also brings the protocol's bunny-1M (the bunny \
 subdivided twice, 1,111,216 triangles).
 
-Full mode follows the protocol: 1024 x 1024, median of 5 builds and of 5 \
-frames after one warm-up each; on 2 cores the built-in scene and the bunny \
-take about a minute each, bunny-1M several minutes (its exact reference \
-build and brute-force check alone take a minute). --quick renders 256 x 256 \
-with medians of 3 and checks fewer rays: under a minute for the built-in \
-scene, but its figures are not the protocol's.
+Full mode follows ../shared/bench-protocol.md: 1024 x 1024, medians of 5 \
+builds and of 5 frames after one warm-up each, hits checked against brute \
+force on every primary ray while rays x triangles stays under 10^10 (else an \
+even subsample). On 2 cores the built-in scene, the bunny and bunny-1M take \
+about 4 minutes together, a minute or more each (bunny-1M's brute-force check \
+alone about 30 s). --quick renders 256 x 256 with medians of 3 (1 for the exact \
+builder) and a 10^9 brute-force budget: under a minute for the built-in \
+scene, but not the protocol's figures.
 
-The sweep (build time against SAH ratio) runs on meshes of at most 200,000 \
-triangles at the largest thread count; --sweep-all adds the bigger ones.")]
+The sweep (build time against SAH ratio, 19 settings) runs at the largest \
+thread count on meshes of at most 200,000 triangles; --sweep-all adds the \
+bigger ones (bunny-1M: many minutes).")]
 pub struct Args {
     /// OBJ files to measure besides the built-in scene.
     #[arg(value_name = "MESH")]
@@ -116,7 +119,7 @@ impl Effort {
             Effort {
                 size: size.unwrap_or(1024),
                 builds: 5,
-                exact_builds: 3,
+                exact_builds: 5,
                 frames: 5,
                 brute_force_tests: 10_000_000_000,
                 quick,
@@ -254,6 +257,7 @@ pub fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let mut rows: Vec<Row> = Vec::new();
     let mut points: Vec<SweepPoint> = Vec::new();
     for (name, mesh) in meshes {
+        let mesh_start = Instant::now();
         let mut case = Case::new(name, mesh, &effort, widest)?;
         let mesh_rows = figures::measure(&mut case, &pools, &effort)?;
         report::print_figures(&case, &mesh_rows);
@@ -265,6 +269,11 @@ pub fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
             report::print_sweep(&case, &mesh_points);
             points.extend(mesh_points);
         }
+        println!(
+            "\n{}: measured in {:.0} s",
+            case.name,
+            mesh_start.elapsed().as_secs_f64()
+        );
         rows.extend(mesh_rows);
     }
 

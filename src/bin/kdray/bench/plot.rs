@@ -92,7 +92,7 @@ pub fn svg(rows: &[Row], points: &[SweepPoint]) -> Result<String, String> {
         let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(&e))?;
         let (left, right) = root.split_horizontally(SIZE.0 * 11 / 20);
-        draw_sweep(&left, points).map_err(|e| err(&e))?;
+        draw_sweeps(&left, points).map_err(|e| err(&e))?;
         draw_threads(&right, rows).map_err(|e| err(&e))?;
         root.present().map_err(|e| err(&e))?;
     }
@@ -146,9 +146,39 @@ fn legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>) -> Result<(), DrawError> {
         .draw()
 }
 
-/// Build ms (log) against SAH ratio, one colour per mesh; the Pareto front
-/// filled, joined and labelled.
-fn draw_sweep(area: &Area<'_>, points: &[SweepPoint]) -> Result<(), DrawError> {
+/// One panel per swept mesh, stacked: build ms (log) against SAH ratio, the
+/// Pareto front filled, joined and labelled.
+fn draw_sweeps(area: &Area<'_>, points: &[SweepPoint]) -> Result<(), DrawError> {
+    let meshes = mesh_names(points.iter().map(|p| p.mesh.as_str()));
+    if meshes.is_empty() {
+        let mut chart = chart(area, "No sweep", blank_axis(), blank_axis())?;
+        chart.draw_series(std::iter::once(Text::new(
+            "--no-sweep, or every mesh over 200,000 triangles (see --sweep-all)",
+            (0.05, 0.5),
+            ("sans-serif", 16),
+        )))?;
+        return Ok(());
+    }
+    let panels = area.split_evenly((meshes.len(), 1));
+    for (i, (mesh, panel)) in meshes.iter().zip(&panels).enumerate() {
+        let mine: Vec<&SweepPoint> = points.iter().filter(|p| p.mesh == *mesh).collect();
+        draw_sweep(panel, &mine, Palette99::pick(i).to_rgba())?;
+    }
+    Ok(())
+}
+
+/// An axis without labels, over `0..1`.
+fn blank_axis() -> Axis<'static> {
+    Axis {
+        range: 0.0..1.0,
+        desc: "",
+        labels: 0,
+        format: &|_| String::new(),
+    }
+}
+
+/// The sweep of one mesh.
+fn draw_sweep(area: &Area<'_>, points: &[&SweepPoint], color: RGBAColor) -> Result<(), DrawError> {
     let x = Axis {
         range: log10_range(points.iter().map(|p| p.build_ms), 0.08),
         desc: "build ms (log scale)",
@@ -158,49 +188,35 @@ fn draw_sweep(area: &Area<'_>, points: &[SweepPoint]) -> Result<(), DrawError> {
     let y = Axis {
         range: linear_range(points.iter().map(|p| p.sah_ratio)),
         desc: "SAH cost / exact builder's",
-        labels: 10,
+        labels: 8,
         format: &|v| format!("{v:.2}"),
     };
-    let caption = "Sweep: build time against tree quality (filled: Pareto front)";
-    let mut chart = chart(area, caption, x, y)?;
-    if points.is_empty() {
-        chart.draw_series(std::iter::once(Text::new(
-            "no sweep (--no-sweep, or every mesh over 200,000 triangles)",
-            (chart.x_range().start + 0.05, chart.y_range().end - 0.1),
-            ("sans-serif", 16),
-        )))?;
-    }
-    for (i, mesh) in mesh_names(points.iter().map(|p| p.mesh.as_str()))
-        .into_iter()
-        .enumerate()
-    {
-        let color = Palette99::pick(i).to_rgba();
-        let mine: Vec<&SweepPoint> = points.iter().filter(|p| p.mesh == mesh).collect();
-        let at = |p: &SweepPoint| (p.build_ms.log10(), p.sah_ratio);
-        let mut front: Vec<(f64, f64)> = mine.iter().filter(|p| p.pareto).map(|p| at(p)).collect();
-        front.sort_by(|a, b| a.0.total_cmp(&b.0));
-        chart
-            .draw_series(LineSeries::new(front, color.stroke_width(2)))?
-            .label(format!("{mesh} ({} threads)", mine[0].threads))
-            .legend(move |(x, y)| Circle::new((x + 10, y), 5, color.filled()));
-        chart.draw_series(mine.iter().map(|p| {
-            let style = if p.pareto {
-                color.filled()
-            } else {
-                color.stroke_width(1)
-            };
-            Circle::new(at(p), 5, style)
-        }))?;
-        chart.draw_series(mine.iter().filter(|p| p.pareto).map(|p| {
-            EmptyElement::at(at(p))
-                + Text::new(
-                    format!("{} {}", p.knob, p.value),
-                    (7, -14),
-                    ("sans-serif", 12).into_font().color(&BLACK),
-                )
-        }))?;
-    }
-    legend(&mut chart)
+    let caption = format!(
+        "{}: sweep at {} threads (filled: Pareto front)",
+        points[0].mesh, points[0].threads
+    );
+    let mut chart = chart(area, &caption, x, y)?;
+    let at = |p: &SweepPoint| (p.build_ms.log10(), p.sah_ratio);
+    let mut front: Vec<(f64, f64)> = points.iter().filter(|p| p.pareto).map(|p| at(p)).collect();
+    front.sort_by(|a, b| a.0.total_cmp(&b.0));
+    chart.draw_series(LineSeries::new(front, color.stroke_width(2)))?;
+    chart.draw_series(points.iter().map(|p| {
+        let style = if p.pareto {
+            color.filled()
+        } else {
+            color.stroke_width(1)
+        };
+        Circle::new(at(p), 5, style)
+    }))?;
+    chart.draw_series(points.iter().filter(|p| p.pareto).map(|p| {
+        EmptyElement::at(at(p))
+            + Text::new(
+                format!("{} {}", p.knob, p.value),
+                (7, -14),
+                ("sans-serif", 12).into_font().color(&BLACK),
+            )
+    }))?;
+    Ok(())
 }
 
 /// Time to image (log) against threads for the fast builder, one line per

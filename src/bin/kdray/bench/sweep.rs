@@ -8,7 +8,7 @@
 use std::sync::Arc;
 
 use kdray::build::{BuildConfig, Builder};
-use kdray::metrics::{median_ms, pareto_front, ratio, HitMismatch};
+use kdray::metrics::{pareto_front, ratio, timed_median, HitMismatch};
 use kdray::runtime::WorkerPool;
 use kdray::Error;
 
@@ -94,7 +94,9 @@ pub fn run(
     for (knob, value, config) in settings(threads) {
         let builder = Builder::with_pool(config, pool.clone());
         let mut tree = builder.build(case.mesh())?;
-        let build_ms = median_ms(effort.builds, || builder.rebuild(case.mesh(), &mut tree));
+        let (build_ms, last) =
+            timed_median(effort.builds, || builder.rebuild(case.mesh(), &mut tree));
+        last?;
         let (mismatch, mrays) = case.quality(pool, &tree, effort.frames)?;
         points.push(SweepPoint {
             mesh: case.name.clone(),
