@@ -262,3 +262,34 @@ fn draw_threads(area: &Area<'_>, rows: &[Row]) -> Result<(), DrawError> {
     }
     legend(&mut chart)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_axes_label_and_pad() {
+        assert_eq!(decimal(&1.0), "10");
+        assert_eq!(decimal(&0.0), "1.0");
+        assert_eq!(decimal(&3.0), "1000");
+        assert_eq!(decimal(&-1.0), "0.10");
+        let r = log10_range([10.0, 100.0, f64::NAN, -1.0].into_iter(), 0.1);
+        assert!((r.start - 0.9).abs() < 1e-12 && (r.end - 2.1).abs() < 1e-12);
+        // One value still gives a range.
+        let r = log10_range(std::iter::once(5.0), 0.0);
+        assert!(r.end - r.start >= 0.3 - 1e-12);
+        assert_eq!(log10_range(std::iter::empty(), 0.1), 0.0..1.0);
+        let r = linear_range([1.0, 1.0].into_iter());
+        assert!(r.start < 1.0 && r.end > 1.0);
+    }
+
+    #[test]
+    fn only_svg_names_are_plots() {
+        let dir = std::env::temp_dir();
+        let e = create(&dir.join("plot.png")).err().unwrap();
+        assert!(e.to_string().contains(".svg"), "{e}");
+        let path = dir.join(format!("kdray-plot-{}.SVG", std::process::id()));
+        assert!(create(&path).is_ok());
+        std::fs::remove_file(path).unwrap();
+    }
+}

@@ -208,3 +208,50 @@ pub fn csv_text(rows: &[Row], points: &[SweepPoint]) -> String {
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(builder: &'static str, speedup: Option<f64>) -> Row {
+        Row {
+            mesh: "a, \"b\"".to_owned(),
+            triangles: 12,
+            builder,
+            threads: 2,
+            build_ms: 1.5,
+            speedup,
+            sah_cost: 10.0,
+            sah_ratio: 1.25,
+            primary_mrays: 3.0,
+            shadow_mrays: 2.0,
+            image_ms: 4.0,
+            peak_bytes_per_triangle: 100.0,
+            mismatch: HitMismatch::default(),
+        }
+    }
+
+    #[test]
+    fn numbers_read_well() {
+        assert_eq!(thousands(0), "0");
+        assert_eq!(thousands(999), "999");
+        assert_eq!(thousands(1000), "1,000");
+        assert_eq!(thousands(1_111_216), "1,111,216");
+        assert_eq!(field("plain"), "plain");
+        assert_eq!(field("a, \"b\""), "\"a, \"\"b\"\"\"");
+    }
+
+    #[test]
+    fn csv_rows_have_every_column() {
+        let columns = CSV_HEADER.split(',').count();
+        let text = csv_text(&[row("fast", Some(1.0)), row("exact", None)], &[]);
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 3);
+        for line in &lines[1..] {
+            // The mesh name is quoted: drop it before counting.
+            let unquoted = line.replace("\"a, \"\"b\"\"\"", "m");
+            assert_eq!(unquoted.split(',').count(), columns, "{line}");
+        }
+        assert!(lines[2].contains(",exact,,,2,1.5000,,10.000000,1.250000,"));
+    }
+}
