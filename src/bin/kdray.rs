@@ -1,6 +1,6 @@
 //! The kdray command line: `kdray render MODEL.obj -o out.png`, `kdray
-//! animate`, and with no subcommand a short animation of the built-in
-//! scene into `out/`.
+//! animate`, `kdray bench [MESH ...]`, and with no subcommand a short
+//! animation of the built-in scene into `out/`.
 //!
 //! Each subcommand lives in its own module under `src/bin/kdray/` with an
 //! `Args` struct (its flags) and a `run` function; `main` only dispatches,
@@ -9,12 +9,21 @@
 
 #[path = "kdray/animate.rs"]
 mod animate;
+#[path = "kdray/bench/mod.rs"]
+mod bench;
 #[path = "kdray/render.rs"]
 mod render;
 
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use kdray::runtime::CountingAllocator;
+
+/// Counts heap bytes, for the peak build memory of `kdray bench` (a few
+/// relaxed atomic adds per allocation; the builder and the renderer reuse
+/// their buffers, so they hardly allocate).
+#[global_allocator]
+static ALLOC: CountingAllocator = CountingAllocator::new();
 
 /// Parallel SAH kd-trees and a packet ray tracer. With no subcommand:
 /// a short animation of the built-in scene, written to out/.
@@ -32,6 +41,10 @@ enum Command {
     Render(render::Args),
     /// Animate a scene, rebuilding its tree every frame; write PNG frames.
     Animate(animate::Args),
+    /// Measure builders and rendering per the benchmark protocol: build
+    /// time, tree quality, render speed, memory and correctness, and a sweep
+    /// of build time against tree quality.
+    Bench(bench::Args),
 }
 
 fn main() -> ExitCode {
@@ -40,10 +53,11 @@ fn main() -> ExitCode {
         eprintln!("kdray: internal error: {info}");
     }));
     let cli = Cli::parse();
-    let result = match &cli.command {
-        Some(Command::Render(args)) => render::run(args),
-        Some(Command::Animate(args)) => animate::run(args),
-        None => animate::run(&animate::Args::quick_demo()),
+    let result: Result<(), Box<dyn std::error::Error>> = match &cli.command {
+        Some(Command::Render(args)) => render::run(args).map_err(Into::into),
+        Some(Command::Animate(args)) => animate::run(args).map_err(Into::into),
+        Some(Command::Bench(args)) => bench::run(args),
+        None => animate::run(&animate::Args::quick_demo()).map_err(Into::into),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
