@@ -530,3 +530,49 @@ fn geometry_flat_on_the_scene_box_is_cut_into_a_thin_slab() {
         .unwrap();
     assert!(tree.stats().sah_cost < fast.stats().sah_cost);
 }
+
+/// A floor of `cells` x `cells` squares in the plane y = 0.
+fn floor(cells: u32, half: f32) -> Mesh {
+    let at = |i: u32, j: u32| j * (cells + 1) + i;
+    let s = 2.0 * half / cells as f32;
+    let positions = (0..=cells)
+        .flat_map(|j| {
+            (0..=cells).map(move |i| Vec3::new(i as f32 * s - half, 0.0, j as f32 * s - half))
+        })
+        .collect();
+    let triangles = (0..cells)
+        .flat_map(|j| (0..cells).map(move |i| (i, j)))
+        .flat_map(|(i, j)| {
+            [
+                [at(i, j), at(i + 1, j), at(i + 1, j + 1)],
+                [at(i, j), at(i + 1, j + 1), at(i, j + 1)],
+            ]
+        })
+        .collect();
+    Mesh::new(positions, triangles).unwrap()
+}
+
+#[test]
+fn the_fast_builder_cuts_a_floor_off_the_objects_on_it() {
+    // A floor on the cell's lower face under spheres: only the planes one
+    // ulp inside the face separate the two (it was 6.8 times the exact
+    // tree's SAH before the fast builder had them).
+    let ball = generate::icosphere(4);
+    for lift in [0.0, 0.5, 2.0] {
+        let a = generate::transformed(&ball, 0.8, Vec3::new(-1.0, 0.8 + lift, 0.0)).unwrap();
+        let b = generate::transformed(&ball, 0.5, Vec3::new(1.5, 0.5 + lift, 1.0)).unwrap();
+        let mesh = generate::merged(&[&floor(64, 4.0), &a, &b]);
+        let exact_sah = exact(&mesh).stats().sah_cost;
+        for config in [BuildConfig::fast(), BuildConfig::balanced()] {
+            let tree = Builder::new(config.with_threads(2)).build(&mesh).unwrap();
+            tree.validate(&mesh).unwrap();
+            let ratio = tree.stats().sah_cost / exact_sah;
+            assert!(
+                ratio < 1.3,
+                "lift {lift}: SAH {ratio:.2} x the exact tree's"
+            );
+            let rays = generate::rays_at(mesh.bounds(), 2000, 4);
+            assert_matches_brute_force("floor under spheres", &mesh, &tree, &rays);
+        }
+    }
+}

@@ -23,6 +23,35 @@ pub fn skip_stride(n: usize) -> usize {
     }
 }
 
+/// How many boxes of a node reach one face of its cell on one axis, and
+/// how many lie in it: the counts of the plane one ulp inside the face.
+struct FaceCounts {
+    /// Boxes that reach the face (or pass it): on the face's side of the plane.
+    reaching: usize,
+    /// Boxes that lie in the face: only on its side.
+    lying: usize,
+}
+
+impl FaceCounts {
+    /// The counts for the face at `face` on axis `a`, the upper one when
+    /// `upper`.
+    fn of(boxes: &PrimBoxes, prims: &[u32], a: usize, face: f32, upper: bool) -> FaceCounts {
+        let (lo, hi) = (&boxes.min[a], &boxes.max[a]);
+        let (mut reaching, mut lying) = (0, 0);
+        for &p in prims {
+            let (l, h) = (lo[p as usize], hi[p as usize]);
+            let (reach, lie) = if upper {
+                (h >= face, l >= face)
+            } else {
+                (l <= face, h <= face)
+            };
+            reaching += usize::from(reach);
+            lying += usize::from(lie);
+        }
+        FaceCounts { reaching, lying }
+    }
+}
+
 /// Find the best split of a node by min-max binning on all three axes.
 /// `counts` is scratch of at least `6 * bins` entries. Returns an invalid
 /// split when no plane lies strictly inside the cell.
@@ -57,8 +86,11 @@ pub fn find_split_binned(
     let [bx0, by0, bz0] = &boxes.min;
     let [bx1, by1, bz1] = &boxes.max;
     let bin = |x: f32, origin: f32, scale: f32| ((x - origin) * scale).clamp(0.0, top) as usize;
-    // Bin the primitives of this node on all three axes.
+    let (cmin, cmax) = (cell.min, cell.max);
+    // Bin the primitives of this node on all three axes, and count those
+    // that reach the cell's faces (for the planes just inside them).
     let mut binned = 0usize;
+    let (mut in_min_face, mut in_max_face) = ([false; 3], [false; 3]);
     for &p in prims.iter().step_by(stride) {
         let p = p as usize;
         binned += 1;
@@ -68,6 +100,12 @@ pub fn find_split_binned(
         max_x[bin(bx1[p], gx, scale[0])] += 1;
         max_y[bin(by1[p], gy, scale[1])] += 1;
         max_z[bin(bz1[p], gz, scale[2])] += 1;
+        let lo = [bx0[p], by0[p], bz0[p]];
+        let hi = [bx1[p], by1[p], bz1[p]];
+        for a in 0..3 {
+            in_min_face[a] |= hi[a] <= cmin[a];
+            in_max_face[a] |= lo[a] >= cmax[a];
+        }
     }
     let weight = n as f32 / binned.max(1) as f32;
     let inv_area = 1.0 / cell.surface_area();
@@ -81,6 +119,34 @@ pub fn find_split_binned(
         let right_at_min = if flat { 0.0 } else { n as f32 };
         best.keep_better(params.candidate(cell, inv_area, a, lo_edge, left_at_min, right_at_min));
         best.keep_better(params.candidate(cell, inv_area, a, hi_edge, n as f32, 0.0));
+        // Boxes lying in a face of the cell (a floor under objects, say):
+        // the plane one ulp inside the face cuts them off, which no bin
+        // boundary can (the exact builder has the same candidates). Their
+        // counts are exact, from a pass over every primitive: an estimate
+        // that missed the few boxes reaching the face would see an empty
+        // side and peel the cell one ulp at a time.
+        if in_min_face[a] {
+            let f = FaceCounts::of(boxes, prims, a, cell.min[a], false);
+            best.keep_better(params.candidate(
+                cell,
+                inv_area,
+                a,
+                cell.min[a].next_up(),
+                f.reaching as f32,
+                (n - f.lying) as f32,
+            ));
+        }
+        if in_max_face[a] {
+            let f = FaceCounts::of(boxes, prims, a, cell.max[a], true);
+            best.keep_better(params.candidate(
+                cell,
+                inv_area,
+                a,
+                cell.max[a].next_down(),
+                (n - f.lying) as f32,
+                f.reaching as f32,
+            ));
+        }
         if flat {
             continue;
         }

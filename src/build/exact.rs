@@ -97,16 +97,33 @@ pub fn find_split_exact(
                 i += 1;
             }
             let [ends, planar, starts] = count;
+            let pos = from_order_key(key as u32);
+            // Boxes lying in a face of the cell: the plane one ulp inside
+            // the face cuts them off (a position on the face cannot).
+            if pos <= cmin && planar > 0 {
+                let inside = params.candidate(
+                    cell,
+                    inv_area,
+                    a,
+                    cmin.next_up(),
+                    (starts + planar) as f32,
+                    (n - planar) as f32,
+                );
+                best.keep_better(inside);
+            } else if pos >= cmax && planar > 0 {
+                let inside = params.candidate(
+                    cell,
+                    inv_area,
+                    a,
+                    cmax.next_down(),
+                    (n - planar) as f32,
+                    (ends + planar) as f32,
+                );
+                best.keep_better(inside);
+            }
             let left = started + planar;
             let right = n - ended - ends - planar;
-            best.keep_better(params.candidate(
-                cell,
-                inv_area,
-                a,
-                from_order_key(key as u32),
-                left as f32,
-                right as f32,
-            ));
+            best.keep_better(params.candidate(cell, inv_area, a, pos, left as f32, right as f32));
             started += starts + planar;
             ended += ends + planar;
         }
@@ -133,6 +150,24 @@ pub fn find_split_exact_brute(
                 boxes.max[a][p].min(cell.max[a]),
             )
         };
+        // The planes one ulp inside the faces, when boxes lie in them.
+        let n = prims.len();
+        let count = |f: &dyn Fn((f32, f32)) -> bool| prims.iter().filter(|&&p| f(clip(p))).count();
+        let (cmin, cmax) = (cell.min[a], cell.max[a]);
+        let lying_min = count(&|(_, hi)| hi <= cmin);
+        if lying_min > 0 {
+            let left = count(&|(lo, _)| lo <= cmin);
+            let pos = cmin.next_up();
+            let (l, r) = (left as f32, (n - lying_min) as f32);
+            best.keep_better(params.candidate(cell, inv_area, a, pos, l, r));
+        }
+        let lying_max = count(&|(lo, _)| lo >= cmax);
+        if lying_max > 0 {
+            let right = count(&|(_, hi)| hi >= cmax);
+            let pos = cmax.next_down();
+            let (l, r) = ((n - lying_max) as f32, right as f32);
+            best.keep_better(params.candidate(cell, inv_area, a, pos, l, r));
+        }
         for &q in prims {
             let (qlo, qhi) = clip(q);
             for pos in [qlo, qhi] {
@@ -188,7 +223,16 @@ mod tests {
                 };
                 Aabb::new(a.min(b), a.max(b))
             });
-            let prims: Vec<u32> = (0..n as u32).collect();
+            // A node's boxes overlap its cell (the splitting pass sees to it).
+            let prims: Vec<u32> = (0..n as u32)
+                .filter(|&p| {
+                    let b = boxes.get(p as usize);
+                    b.min.cmple(cell.max).all() && b.max.cmpge(cell.min).all()
+                })
+                .collect();
+            if prims.is_empty() {
+                continue;
+            }
             let mut s = ExactScratch::default();
             let fast = find_split_exact(&params, &boxes, &prims, &cell, &mut s);
             let slow = find_split_exact_brute(&params, &boxes, &prims, &cell);
