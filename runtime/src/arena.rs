@@ -14,6 +14,15 @@
 //!   child, and releases lists in reverse order; a worst-case-sized list is
 //!   [`shrink`](ChunkStack::shrink)ed once it is written.
 //! - [`ChunkPool`]: grow-only, for tree nodes; indices are dense (0, 1, 2, ...).
+//! - [`ChunkReserve`]: the spare chunks of several workers' pools, so that a
+//!   worker that makes more nodes this frame takes more chunks, and no
+//!   worker needs a new one because the work fell to it this time.
+//!
+//! What a moving input needs changes from frame to frame;
+//! [`ChunkStack::reserve`] (one chunk for the high-water mark) and
+//! [`ChunkReserve::reserve`] (chunks for what all pools hold together) size
+//! the memory between frames, so a frame within those sizes allocates
+//! nothing whatever the order and sizes of its requests.
 //!
 //! ```
 //! use kdray_runtime::{ChunkPool, ChunkStack};
@@ -41,6 +50,9 @@
 //! ```
 
 use std::fmt;
+use std::sync::Arc;
+
+use parking_lot::Mutex;
 
 use crate::Error;
 
@@ -349,6 +361,55 @@ impl<T: Copy + Default> ChunkStack<T> {
         self.used = 0;
     }
 
+    /// The most elements that can be live at once, in any order of requests,
+    /// without a new chunk: the first chunk's size (a span never crosses
+    /// chunks, so the others only help some orders).
+    pub fn room(&self) -> usize {
+        self.chunks.first().map_or(0, |c| c.data.len())
+    }
+
+    /// Makes [`room`](Self::room) at least `len`: if the first chunk is
+    /// smaller, every chunk is freed and replaced by one of `len` elements.
+    /// A stack reserved for its [`peak_used`](Self::peak_used) between
+    /// frames allocates nothing in a frame that stays under that peak,
+    /// whatever the sizes and order of its requests.
+    ///
+    /// # Panics
+    ///
+    /// If a span is live (call it after [`reset`](Self::reset)), or the
+    /// chunk cannot be allocated (see [`try_reserve`](Self::try_reserve)).
+    pub fn reserve(&mut self, len: usize) {
+        if let Err(err) = self.try_reserve(len) {
+            panic!("ChunkStack::reserve: {err}");
+        }
+    }
+
+    /// [`reserve`](Self::reserve), with allocation failure as an error.
+    ///
+    /// # Errors
+    ///
+    /// [`Error::Capacity`] if `len > u32::MAX` or the chunk cannot be
+    /// allocated; the stack is unchanged then.
+    ///
+    /// # Panics
+    ///
+    /// If a span is live.
+    pub fn try_reserve(&mut self, len: usize) -> Result<(), Error> {
+        assert_eq!(
+            self.used, 0,
+            "ChunkStack::reserve: {} elements are live (reserve after reset)",
+            self.used
+        );
+        if self.room() >= len {
+            return Ok(());
+        }
+        let chunk = Self::new_chunk(len)?;
+        self.chunks.clear();
+        self.chunks.push(chunk);
+        self.current = 0;
+        Ok(())
+    }
+
     /// Restarts the high-water mark at the elements live now.
     pub fn reset_peak(&mut self) {
         self.peak_used = self.used;
@@ -391,7 +452,9 @@ impl<T: Copy + Default> fmt::Debug for ChunkStack<T> {
 /// A grow-only pool of `T` in equal chunks of `2^chunk_len_log2` elements
 /// (tree nodes). [`push`](Self::push) returns dense indices 0, 1, 2, ...;
 /// index `i` lives at chunk `i >> chunk_len_log2`, offset
-/// `i & (2^chunk_len_log2 - 1)`. [`reset`](Self::reset) keeps every chunk.
+/// `i & (2^chunk_len_log2 - 1)`. [`reset`](Self::reset) keeps every chunk,
+/// or, for a pool made [`with_reserve`](Self::with_reserve), hands them back
+/// to the reserve it shares with other pools.
 pub struct ChunkPool<T> {
     /// The chunks, each of `1 << shift` elements.
     chunks: Vec<Box<[T]>>,
@@ -399,6 +462,187 @@ pub struct ChunkPool<T> {
     shift: u32,
     /// Elements pushed since `new` or `reset`.
     len: usize,
+    /// Where chunks come from and go back to, if shared.
+    reserve: Option<Arc<ChunkReserve<T>>>,
+}
+
+/// Spare chunks shared by the [`ChunkPool`]s of several workers, so that the
+/// chunks follow the work: whichever worker pushes more in a frame takes
+/// more of them, and the chunks kept depend on how much all the pools hold
+/// together, not on how the work fell to the workers.
+///
+/// A pool made [`with_reserve`](ChunkPool::with_reserve) takes a spare chunk
+/// when it is full (a new one only when none is spare; that is the only
+/// heap allocation) and gives every chunk back on
+/// [`reset`](ChunkPool::reset). Between frames,
+/// [`try_reserve`](Self::try_reserve) keeps enough chunks for what the
+/// pools will hold; a frame that stays within it allocates nothing.
+///
+/// ```
+/// use std::sync::Arc;
+/// use kdray_runtime::{ChunkPool, ChunkReserve};
+///
+/// let reserve = Arc::new(ChunkReserve::<u64>::new(4)); // 16 elements a chunk
+/// let mut a = ChunkPool::with_reserve(reserve.clone());
+/// let mut b = ChunkPool::with_reserve(reserve.clone());
+/// // Room for 40 elements in the two pools together, however they split.
+/// reserve.reserve(40, 2);
+/// assert_eq!(reserve.chunk_count(), 4);
+/// for i in 0..40 {
+///     a.push(i); // all in one pool this frame
+/// }
+/// a.reset();
+/// for i in 0..40 {
+///     if i % 2 == 0 { a.push(i); } else { b.push(i); }
+/// }
+/// assert_eq!(reserve.chunk_count(), 4); // no new chunk either way
+/// ```
+pub struct ChunkReserve<T> {
+    /// log2 of the chunk length.
+    shift: u32,
+    /// The spare chunks and the count of all.
+    state: Mutex<ReserveState<T>>,
+}
+
+/// What a [`ChunkReserve`] keeps under its lock.
+struct ReserveState<T> {
+    /// Chunks no pool holds; its capacity holds every chunk, so giving them
+    /// all back never grows it.
+    spare: Vec<Box<[T]>>,
+    /// Chunks made by this reserve and not freed: spare or in a pool.
+    count: usize,
+}
+
+impl<T: Copy + Default> ChunkReserve<T> {
+    /// An empty reserve of chunks of `2^chunk_len_log2` elements; it
+    /// allocates nothing until a pool needs a chunk or
+    /// [`try_reserve`](Self::try_reserve) is called.
+    ///
+    /// # Panics
+    ///
+    /// If `chunk_len_log2 > 31`.
+    pub fn new(chunk_len_log2: u32) -> Self {
+        assert!(
+            chunk_len_log2 <= 31,
+            "ChunkReserve::new: chunk_len_log2 = {chunk_len_log2}, at most 31 is supported"
+        );
+        ChunkReserve {
+            shift: chunk_len_log2,
+            state: Mutex::new(ReserveState {
+                spare: Vec::new(),
+                count: 0,
+            }),
+        }
+    }
+
+    /// The elements per chunk.
+    pub fn chunk_len(&self) -> usize {
+        1 << self.shift
+    }
+
+    /// The chunks made so far and not freed, spare or in a pool.
+    pub fn chunk_count(&self) -> usize {
+        self.state.lock().count
+    }
+
+    /// The chunks no pool holds now.
+    pub fn spare_count(&self) -> usize {
+        self.state.lock().spare.len()
+    }
+
+    /// The bytes of all chunks, spare or in a pool.
+    pub fn capacity_bytes(&self) -> usize {
+        self.chunk_count() * self.chunk_len() * std::mem::size_of::<T>()
+    }
+
+    /// The most elements `pools` pools (at least 1) can hold together, split
+    /// among them in any way, with the chunks made so far: each pool may
+    /// leave a chunk partly empty.
+    pub fn room(&self, pools: usize) -> usize {
+        (self.chunk_count() + 1).saturating_sub(pools.max(1)) << self.shift
+    }
+
+    /// Makes [`room`](Self::room)`(pools)` at least `len`, making spare
+    /// chunks if needed: then `pools` pools holding no more than `len`
+    /// elements together never need a new chunk.
+    ///
+    /// # Panics
+    ///
+    /// If a chunk cannot be allocated (see [`try_reserve`](Self::try_reserve)).
+    pub fn reserve(&self, len: usize, pools: usize) {
+        if let Err(err) = self.try_reserve(len, pools) {
+            panic!("ChunkReserve::reserve: {err}");
+        }
+    }
+
+    /// [`reserve`](Self::reserve), with allocation failure as an error.
+    ///
+    /// # Errors
+    ///
+    /// [`Error::Capacity`] if a chunk cannot be allocated; the chunks made
+    /// before it stay.
+    pub fn try_reserve(&self, len: usize, pools: usize) -> Result<(), Error> {
+        let chunks = match len {
+            0 => 0,
+            _ => len.div_ceil(self.chunk_len()) + pools.max(1) - 1,
+        };
+        let len = self.chunk_len();
+        let mut state = self.state.lock();
+        while state.count < chunks {
+            let mut data = Vec::new();
+            data.try_reserve_exact(len)
+                .map_err(|_| Error::Capacity { requested: len })?;
+            data.resize(len, T::default());
+            // Room in the spare list for every chunk, as `take` keeps it.
+            let count = state.count + 1;
+            let spare = &mut state.spare;
+            spare
+                .try_reserve(count - spare.len())
+                .map_err(|_| Error::Capacity { requested: count })?;
+            spare.push(data.into_boxed_slice());
+            state.count = count;
+        }
+        Ok(())
+    }
+
+    /// A spare chunk, or a new one when none is spare.
+    fn take(&self) -> Box<[T]> {
+        let mut state = self.state.lock();
+        if let Some(chunk) = state.spare.pop() {
+            return chunk;
+        }
+        state.count += 1;
+        // Room in the (empty) spare list to take every chunk back.
+        let count = state.count;
+        state.spare.reserve(count);
+        drop(state);
+        vec![T::default(); self.chunk_len()].into_boxed_slice()
+    }
+}
+
+impl<T> ChunkReserve<T> {
+    /// Takes every chunk of `chunks` back (it has room for them all, see
+    /// `take`); returns how many chunks exist.
+    fn give_back(&self, chunks: &mut Vec<Box<[T]>>) -> usize {
+        let mut state = self.state.lock();
+        debug_assert!(
+            state.spare.capacity() - state.spare.len() >= chunks.len(),
+            "ChunkReserve: the spare list would grow"
+        );
+        state.spare.append(chunks);
+        state.count
+    }
+}
+
+impl<T> fmt::Debug for ChunkReserve<T> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let state = self.state.lock();
+        f.debug_struct("ChunkReserve")
+            .field("chunk_len", &(1usize << self.shift))
+            .field("chunks", &state.count)
+            .field("spare", &state.spare.len())
+            .finish()
+    }
 }
 
 impl<T: Copy + Default> ChunkPool<T> {
@@ -417,6 +661,18 @@ impl<T: Copy + Default> ChunkPool<T> {
             chunks: Vec::new(),
             shift: chunk_len_log2,
             len: 0,
+            reserve: None,
+        }
+    }
+
+    /// An empty pool that takes its chunks from `reserve` (and their size)
+    /// and gives them back on [`reset`](Self::reset) and when dropped.
+    pub fn with_reserve(reserve: Arc<ChunkReserve<T>>) -> Self {
+        ChunkPool {
+            chunks: Vec::new(),
+            shift: reserve.shift,
+            len: 0,
+            reserve: Some(reserve),
         }
     }
 
@@ -431,8 +687,11 @@ impl<T: Copy + Default> ChunkPool<T> {
         let index = self.len;
         let (chunk, offset) = (index >> self.shift, index & (self.chunk_len() - 1));
         if chunk == self.chunks.len() {
-            self.chunks
-                .push(vec![T::default(); self.chunk_len()].into_boxed_slice());
+            let fresh = match &self.reserve {
+                Some(reserve) => reserve.take(),
+                None => vec![T::default(); self.chunk_len()].into_boxed_slice(),
+            };
+            self.chunks.push(fresh);
         }
         self.chunks[chunk][offset] = value;
         self.len += 1;
@@ -486,19 +745,34 @@ impl<T: Copy + Default> ChunkPool<T> {
             .take(self.len)
     }
 
-    /// Forgets every element and keeps every chunk for the next frame.
+    /// Forgets every element and keeps every chunk for the next frame: in
+    /// this pool, or in its reserve (which then holds them for any of its
+    /// pools).
     pub fn reset(&mut self) {
         self.len = 0;
+        if let Some(reserve) = &self.reserve {
+            let count = reserve.give_back(&mut self.chunks);
+            // Room to take every chunk there is without growing the list.
+            self.chunks.reserve(count);
+        }
     }
 
-    /// The number of chunks allocated.
+    /// The number of chunks the pool holds.
     pub fn chunk_count(&self) -> usize {
         self.chunks.len()
     }
 
-    /// The bytes of all chunks together.
+    /// The bytes of the chunks the pool holds.
     pub fn capacity_bytes(&self) -> usize {
         self.chunks.len() * self.chunk_len() * std::mem::size_of::<T>()
+    }
+}
+
+impl<T> Drop for ChunkPool<T> {
+    fn drop(&mut self) {
+        if let Some(reserve) = self.reserve.take() {
+            reserve.give_back(&mut self.chunks);
+        }
     }
 }
 
@@ -571,6 +845,71 @@ mod tests {
             matches!(stack.try_alloc(too_big), Err(Error::Capacity { requested }) if requested == too_big)
         );
         assert_eq!((stack.chunk_count(), stack.used()), (0, 0));
+    }
+
+    #[test]
+    fn reserve_keeps_one_chunk_for_the_high_water_mark() {
+        let mut stack = ChunkStack::<u32>::new(8);
+        // A frame that spills into three chunks.
+        let spans = [stack.alloc(6), stack.alloc(6), stack.alloc(6)];
+        assert_eq!((stack.chunk_count(), stack.room()), (3, 8));
+        for span in spans.into_iter().rev() {
+            stack.release(span);
+        }
+        stack.reset();
+        stack.reserve(stack.peak_used());
+        assert_eq!((stack.chunk_count(), stack.room()), (1, 18));
+        // The same frame now fits the one chunk, in any order of requests.
+        let a = stack.alloc(12);
+        let b = stack.alloc(6);
+        assert_eq!((a.chunk, b.chunk, stack.chunk_count()), (0, 0, 1));
+        stack.release(b);
+        stack.release(a);
+        // Reserving less than the room changes nothing.
+        stack.reserve(5);
+        assert_eq!((stack.chunk_count(), stack.room()), (1, 18));
+    }
+
+    #[test]
+    #[should_panic(expected = "are live")]
+    fn reserve_with_a_live_span_panics() {
+        let mut stack = ChunkStack::<u32>::new(8);
+        let _a = stack.alloc(3);
+        stack.reserve(100);
+    }
+
+    #[test]
+    fn pools_share_the_reserve_whoever_pushes() {
+        let reserve = Arc::new(ChunkReserve::<u32>::new(2));
+        let mut pools: Vec<ChunkPool<u32>> = (0..3)
+            .map(|_| ChunkPool::with_reserve(reserve.clone()))
+            .collect();
+        // 10 elements in 3 pools: 3 chunks for 12 elements, plus 2 partly
+        // empty ones at worst.
+        reserve.reserve(10, 3);
+        assert_eq!((reserve.chunk_count(), reserve.room(3)), (5, 12));
+        for frame in 0..3 {
+            for i in 0..10 {
+                // Frame 0 all in pool 0, then spread out.
+                let p = if frame == 0 { 0 } else { i % (frame + 1) };
+                let index = pools[p].push(i as u32);
+                assert_eq!(*pools[p].get(index), i as u32);
+            }
+            assert_eq!(reserve.chunk_count(), 5, "frame {frame} made a chunk");
+            for p in &mut pools {
+                p.reset();
+            }
+            assert_eq!(reserve.spare_count(), 5);
+        }
+        // Past the room, the reserve makes chunks; a dropped pool gives its
+        // chunks back.
+        for i in 0..30 {
+            pools[1].push(i);
+        }
+        assert_eq!((reserve.chunk_count(), reserve.spare_count()), (8, 0));
+        pools.truncate(1);
+        assert_eq!(reserve.spare_count(), 8);
+        assert_eq!(reserve.capacity_bytes(), 8 * 4 * 4);
     }
 
     #[test]

@@ -11,6 +11,8 @@
 //! let v = vec![1u8; 100];
 //! assert!(ALLOC.allocations() > before);
 //! # drop(v);
+//! let mut buffer = Vec::with_capacity(8);
+//! assert_eq!(ALLOC.allocations_during(|| buffer.extend([1, 2, 3])), 0);
 //! ```
 
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -38,6 +40,15 @@ impl CountingAllocator {
     /// Allocations and reallocations so far.
     pub fn allocations(&self) -> usize {
         self.allocations.load(Ordering::SeqCst)
+    }
+
+    /// The allocations and reallocations made while `f` runs, on every
+    /// thread: it means what it says only while nothing else runs (one test
+    /// at a time, and no test harness thread that may print meanwhile).
+    pub fn allocations_during(&self, f: impl FnOnce()) -> usize {
+        let before = self.allocations();
+        f();
+        self.allocations() - before
     }
 
     /// Bytes allocated and not yet freed.

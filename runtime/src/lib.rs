@@ -16,7 +16,8 @@
 //!   empty and no worker holds a task.
 //! - [`ChunkStack`] and [`ChunkPool`]: per-worker memory in large chunks that
 //!   are kept across frames, so a rebuild after the first frame makes no heap
-//!   allocation.
+//!   allocation; a [`ChunkReserve`] shares pools' chunks between workers, so
+//!   that they follow the work.
 //!
 //! A fork-join sum over a binary tree of ranges, and a data-parallel sum:
 //!
@@ -64,7 +65,7 @@ mod reentry;
 mod sleep;
 mod tasks;
 
-pub use arena::{ChunkPool, ChunkStack, Span};
+pub use arena::{ChunkPool, ChunkReserve, ChunkStack, Span};
 pub use counting::CountingAllocator;
 pub use error::Error;
 pub use pool::WorkerPool;
