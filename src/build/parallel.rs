@@ -47,14 +47,29 @@ pub(crate) struct Task {
     kind: TaskKind,
 }
 
-/// An offered child waiting for a worker: its own copy of the index list.
-#[derive(Debug, Default)]
-struct SpawnSlot {
+/// An offered child waiting for a worker; its index list is
+/// `Offers::prims[start..start + len]`.
+#[derive(Clone, Copy, Debug, Default)]
+struct Offer {
     cell: Aabb,
     geom: Aabb,
     depth: usize,
     heap: u32,
+    start: usize,
+    len: usize,
+}
+
+/// The children offered in one frame. Their index lists are copies (the
+/// offering worker releases its own at once), one after another in one
+/// buffer: it needs room for what a frame offers in all, which changes
+/// little from frame to frame, where a list per slot would need room for
+/// the largest child ever offered at that slot.
+#[derive(Debug, Default)]
+struct Offers {
+    /// Every offered list of the frame, in the order offered.
     prims: Vec<u32>,
+    /// The offered child of each spawn slot (region, heap position).
+    slots: Vec<Offer>,
 }
 
 /// One task's output in its worker's pools.
@@ -103,7 +118,8 @@ struct Placed {
 #[derive(Debug, Default)]
 pub(crate) struct ParallelState {
     workers: Vec<Mutex<WorkerState>>,
-    slots: Vec<Mutex<SpawnSlot>>,
+    /// The children offered to other workers this frame.
+    offers: Mutex<Offers>,
     tasks: Option<TaskPool<Task>>,
     clusters: Clusters,
     bins: Vec<u32>,
@@ -119,7 +135,7 @@ pub(crate) struct ParallelState {
 /// builds them itself).
 struct TaskSpawner<'a> {
     ctx: &'a TaskContext<'a, Task>,
-    slots: &'a [Mutex<SpawnSlot>],
+    offers: &'a Mutex<Offers>,
     links: &'a mut Vec<Link>,
     next_id: &'a AtomicU32,
     /// First slot of this region's subtree.
@@ -134,23 +150,30 @@ impl Spawn for TaskSpawner<'_> {
             return false;
         }
         let slot = self.slot_base + child.heap as usize;
-        {
-            let mut s = self.slots[slot].lock();
-            s.cell = child.cell;
-            s.geom = child.geom;
-            s.depth = child.depth;
-            s.heap = child.heap;
-            s.prims.clear();
-            s.prims.extend_from_slice(child.prims);
-        }
         let id = self.next_id.fetch_add(1, Ordering::Relaxed);
         let task = Task {
             id,
             kind: TaskKind::Spawned(slot as u32),
         };
+        // Queue the task, then copy its list, both under the lock the worker
+        // that takes it waits on: an offer the full pool refuses copies
+        // nothing.
+        let mut offers = self.offers.lock();
         if self.ctx.try_push(task).is_err() {
             return false;
         }
+        let Offers { prims, slots } = &mut *offers;
+        let start = prims.len();
+        prims.extend_from_slice(child.prims);
+        slots[slot] = Offer {
+            cell: child.cell,
+            geom: child.geom,
+            depth: child.depth,
+            heap: child.heap,
+            start,
+            len: child.prims.len(),
+        };
+        drop(offers);
         self.links.push(Link {
             at,
             right: true,
@@ -174,8 +197,10 @@ impl ParallelState {
         }
         let per_region = 1usize << (config.spawn_depth + 1);
         let slots = regions * per_region;
-        if self.slots.len() < slots {
-            self.slots.resize_with(slots, Default::default);
+        let offers = self.offers.get_mut();
+        offers.prims.clear();
+        if offers.slots.len() < slots {
+            offers.slots.resize(slots, Offer::default());
         }
         let max_tasks = regions + slots;
         let capacity_ok = self
@@ -334,7 +359,7 @@ pub(crate) fn build_parallel(
     let per_region = 1usize << (config.spawn_depth + 1);
     let heap_limit = 1u32 << (config.spawn_depth + 1);
     let clusters = &state.clusters;
-    let slots = &state.slots;
+    let offers = &state.offers;
     let region_depth = &state.region_depth;
     let run = |ctx: &TaskContext<'_, Task>, task: Task| {
         if error.lock().is_some() {
@@ -370,14 +395,18 @@ pub(crate) fn build_parallel(
             }
             TaskKind::Regions => unreachable!("region tokens are unpacked before a block starts"),
             TaskKind::Spawned(s) => {
-                let slot = slots[s as usize].lock();
-                let span = ws.stacks[LEFT].alloc(slot.prims.len());
-                ws.stacks[LEFT].get_mut(span).copy_from_slice(&slot.prims);
+                // Waits for the offering worker to finish writing the list.
+                let offers = offers.lock();
+                let o = offers.slots[s as usize];
+                let span = ws.stacks[LEFT].alloc(o.len);
+                ws.stacks[LEFT]
+                    .get_mut(span)
+                    .copy_from_slice(&offers.prims[o.start..o.start + o.len]);
                 (
-                    slot.cell,
-                    slot.geom,
-                    slot.depth,
-                    slot.heap,
+                    o.cell,
+                    o.geom,
+                    o.depth,
+                    o.heap,
                     s as usize / per_region,
                     span,
                 )
@@ -390,7 +419,7 @@ pub(crate) fn build_parallel(
             ws,
             spawn: TaskSpawner {
                 ctx,
-                slots,
+                offers,
                 links,
                 next_id: &next_id,
                 slot_base: region * per_region,
