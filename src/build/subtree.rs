@@ -5,7 +5,9 @@
 //! once its left subtree is done. Index lists live in two LIFO chunk stacks
 //! (left lists and right lists): a node's children are allocated on top of
 //! the stacks, the left subtree is built and released, then the right one,
-//! so every release is the most recent allocation.
+//! so every release is the most recent allocation. A child that gets its
+//! parent's whole list (an empty-space cut-off) is built on the parent's
+//! list itself.
 
 use kdray_runtime::{ChunkPool, ChunkStack, Span};
 
@@ -201,14 +203,45 @@ impl<S: Spawn> Subtree<'_, S> {
         };
         self.ws.stacks[LEFT].shrink(&mut lspan, part.left);
         self.ws.stacks[RIGHT].shrink(&mut rspan, part.right);
+        // Every primitive goes to a side, so an empty-space cut-off hands
+        // this node's whole list, in order, to its other child: that child
+        // is built on this list and its copy freed at once, so a chain of
+        // cut-offs keeps one list on the stacks, not a copy for each.
+        let all_right = part.left == 0;
+        let all_left = part.right == 0 && !all_right;
+        if all_left || all_right {
+            self.ws.stacks[RIGHT].release(rspan);
+        }
+        if all_left {
+            self.ws.stacks[LEFT].release(lspan);
+        }
+        let (left_stack, left_span) = if all_left {
+            (stack, span)
+        } else {
+            (LEFT, lspan)
+        };
+        let (right_stack, right_span) = if all_right {
+            (stack, span)
+        } else {
+            (RIGHT, rspan)
+        };
         let (left_cell, right_cell) = cell.split(split.axis, part.pos);
         // Left child first, right child after it (or on another worker).
         let (left_heap, right_heap) = (
             heap.saturating_mul(2),
             heap.saturating_mul(2).saturating_add(1),
         );
-        self.build(left_cell, part.left_geom, LEFT, lspan, depth + 1, left_heap)?;
-        self.ws.stacks[LEFT].release(lspan);
+        self.build(
+            left_cell,
+            part.left_geom,
+            left_stack,
+            left_span,
+            depth + 1,
+            left_heap,
+        )?;
+        if !all_left {
+            self.ws.stacks[LEFT].release(lspan);
+        }
         let right = self.local_node_count();
         *self.ws.nodes.get_mut(self.node_base + me) =
             Node::inner(split.axis, part.pos, right as u32);
@@ -220,7 +253,7 @@ impl<S: Spawn> Subtree<'_, S> {
         let child = Child {
             cell: right_cell,
             geom: part.right_geom,
-            prims: self.ws.stacks[RIGHT].get(rspan),
+            prims: self.ws.stacks[right_stack].get(right_span),
             depth: depth + 1,
             heap: right_heap,
         };
@@ -228,13 +261,15 @@ impl<S: Spawn> Subtree<'_, S> {
             self.build(
                 right_cell,
                 part.right_geom,
-                RIGHT,
-                rspan,
+                right_stack,
+                right_span,
                 depth + 1,
                 right_heap,
             )?;
         }
-        self.ws.stacks[RIGHT].release(rspan);
+        if !(all_left || all_right) {
+            self.ws.stacks[RIGHT].release(rspan);
+        }
         Ok(())
     }
 
