@@ -37,6 +37,14 @@ fn from_order_key(k: u32) -> f32 {
 }
 
 impl ExactScratch {
+    /// Room for a sweep over `n` primitives without growing.
+    pub fn reserve(&mut self, n: usize) {
+        for v in [&mut self.lows, &mut self.highs, &mut self.planar] {
+            v.clear();
+            v.reserve(n);
+        }
+    }
+
     /// Heap bytes held.
     pub fn capacity_bytes(&self) -> usize {
         (self.lows.capacity() + self.highs.capacity() + self.planar.capacity()) * 4

@@ -83,3 +83,36 @@ impl<'a> Charged<'a> {
         Ok(())
     }
 }
+
+/// The room a buffer should grow to when `need` elements do not fit its
+/// room `have`: half again as much as `need`; `None` when they fit.
+///
+/// A moving input of a fixed size still makes frames of different sizes,
+/// and the first frames are not the largest. Over 40 frames on two or four
+/// workers: a crowd of 5,000 walking cubes makes 18,000 to 30,000 nodes
+/// (the largest 38% above the first frame), a twisting bunny 119,000 to
+/// 166,000 nodes and 215,000 to 275,000 leaf references, an exploding one
+/// 148,000 nodes at first and 219,000 three frames later; the index-list
+/// stacks' high-water marks swing by a third. Memory grown to one frame's
+/// size grows again at the next larger frame; half again as much covers the
+/// swing of such scenes, and it grows again only when a frame passes that.
+pub fn grow_to(have: usize, need: usize) -> Option<usize> {
+    (need > have).then(|| need.saturating_add(need / 2))
+}
+
+/// Make room in one of a tree's arrays for `need` elements (before it is
+/// filled): exactly that in a fresh array (no capacity: a one-off build),
+/// and in one being rebuilt the room `kept` that the builder keeps for its
+/// own nodes or references (see [`grow_to`]), or half again as much as
+/// `need` if that passes it. A rebuild within the builder's room then
+/// allocates nothing in the tree either.
+pub fn reserve_in_tree<T>(v: &mut Vec<T>, need: usize, kept: usize) {
+    let room = if v.capacity() == 0 {
+        need
+    } else {
+        grow_to(kept, need).unwrap_or(kept)
+    };
+    if v.capacity() < room {
+        v.reserve_exact(room.saturating_sub(v.len()));
+    }
+}

@@ -33,14 +33,17 @@ use parking_lot::Mutex;
 use crate::geometry::{Aabb, Mesh};
 use crate::kdtree::{KdTree, NodeTree};
 use crate::Error;
-use memory::{Charged, MemoryMeter};
+use memory::{reserve_in_tree, Charged, MemoryMeter};
 use prims::PrimBoxes;
 use split::Params;
-use subtree::{NoSpawn, Subtree, Workspace, LEFT};
+use subtree::{NoSpawn, SharedChunks, Subtree, Workspace, LEFT};
 
 /// The fast builder of the paper. It keeps its working memory between
 /// builds, so [`Builder::rebuild`] of a mesh of the same size allocates
-/// nothing. It is `Sync`: one builder can be shared, builds then take turns.
+/// nothing, and of a mesh that moves nothing once its memory has grown to
+/// the scene's larger frames (a few frames; it keeps half again as much as
+/// the largest frame it has seen). It is `Sync`: one builder can be shared,
+/// builds then take turns.
 ///
 /// With more than one thread it runs every stage on a [`WorkerPool`]: its
 /// own, made at the first build that needs it, or one shared with a renderer
@@ -55,9 +58,34 @@ pub struct Builder {
 #[derive(Debug, Default)]
 struct State {
     boxes: PrimBoxes,
-    workspace: Option<Box<Workspace>>,
+    serial: Option<Box<SerialMemory>>,
     pool: Option<Arc<WorkerPool>>,
     parallel: parallel::ParallelState,
+}
+
+/// The workspace of builds on the caller alone, and its chunks.
+#[derive(Debug)]
+struct SerialMemory {
+    chunks: SharedChunks,
+    ws: Workspace,
+}
+
+impl SerialMemory {
+    fn new() -> SerialMemory {
+        let chunks = SharedChunks::default();
+        let ws = chunks.workspace();
+        SerialMemory { chunks, ws }
+    }
+
+    /// Forget a frame, keeping its memory, and grow the memory where the
+    /// frame passed the room kept: as soon as the frame's tree is out, so
+    /// the frame that needed more pays for the growth (see
+    /// `Workspace::reset`).
+    fn recycle(&mut self, params: &Params) -> Result<(), Error> {
+        self.chunks.prepare(self.ws.made(), 1)?;
+        let peak = self.ws.stack_peak();
+        self.ws.reset(params.bins, params.exact_threshold, peak)
+    }
 }
 
 impl Builder {
@@ -175,7 +203,8 @@ impl Builder {
 
     /// Build a tree over `mesh` into `tree`, reusing its buffers and the
     /// builder's own: after the first frame of a given size this makes no
-    /// heap allocation.
+    /// heap allocation, and for a mesh that moves none after its first few
+    /// frames (see [`Builder`]).
     pub fn rebuild(&self, mesh: &Mesh, tree: &mut KdTree) -> Result<(), Error> {
         self.config.validate()?;
         let mut state = self.state.lock();
@@ -244,8 +273,10 @@ impl Builder {
             // Small or single-threaded: one worker, no hand-off.
             None => {
                 let scene = state.boxes.fill(n, bounds);
-                let ws = state.workspace.get_or_insert_with(Default::default);
-                build_node_tree(&self.config, &state.boxes, scene, ws, meter, out)
+                let serial = state
+                    .serial
+                    .get_or_insert_with(|| Box::new(SerialMemory::new()));
+                build_node_tree(&self.config, &state.boxes, scene, serial, meter, out)
             }
         }
     }
@@ -333,7 +364,7 @@ fn build_node_tree(
     config: &BuildConfig,
     boxes: &PrimBoxes,
     scene: Aabb,
-    ws: &mut Workspace,
+    memory: &mut SerialMemory,
     meter: &MemoryMeter,
     out: &mut NodeTree,
 ) -> Result<(), Error> {
@@ -348,7 +379,10 @@ fn build_node_tree(
         return Ok(());
     }
     let params = Params::new(config, n);
-    ws.reset(params.bins);
+    // Done after every frame that ends well: nothing to do here unless the
+    // last one failed.
+    memory.recycle(&params)?;
+    let SerialMemory { chunks, ws } = &mut *memory;
     let ws_bytes = ws.capacity_bytes();
     let root = ws.stacks[LEFT].alloc(n);
     for (i, slot) in ws.stacks[LEFT].get_mut(root).iter_mut().enumerate() {
@@ -366,7 +400,10 @@ fn build_node_tree(
     sub.build(scene, scene, LEFT, root, 0, 1)?;
     ws.stacks[LEFT].release(root);
     meter.charge(ws.nodes.len() * 8 + ws.leaf_prims.len() * 4)?;
+    let [node_room, prim_room] = chunks.room();
+    reserve_in_tree(&mut out.nodes, ws.nodes.len(), node_room);
     out.nodes.extend(ws.nodes.iter().copied());
+    reserve_in_tree(&mut out.prim_indices, ws.leaf_prims.len(), prim_room);
     out.prim_indices.extend(ws.leaf_prims.iter().copied());
-    Ok(())
+    memory.recycle(&params)
 }

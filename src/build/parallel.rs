@@ -19,10 +19,10 @@ use kdray_runtime::{TaskContext, TaskPool, WorkerPool};
 use parking_lot::Mutex;
 
 use super::cluster::{bin_slice, choose_planes, Clusters};
-use super::memory::{Charged, MemoryMeter};
+use super::memory::{grow_to, reserve_in_tree, Charged, MemoryMeter};
 use super::prims::PrimBoxes;
 use super::split::Params;
-use super::subtree::{Child, LinkPoint, Spawn, Subtree, Workspace, LEFT};
+use super::subtree::{Child, LinkPoint, SharedChunks, Spawn, Subtree, Workspace, LEFT};
 use super::BuildConfig;
 use crate::geometry::{Aabb, Mesh};
 use crate::kdtree::{Node, NodeTree, MAX_NODE_FIELD};
@@ -97,12 +97,23 @@ struct Link {
 }
 
 /// One worker's state, kept between frames.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 struct WorkerState {
     ws: Workspace,
     blocks: Vec<Block>,
     links: Vec<Link>,
     bins: Vec<u32>,
+}
+
+impl WorkerState {
+    fn new(ws: Workspace) -> WorkerState {
+        WorkerState {
+            ws,
+            blocks: Vec::new(),
+            links: Vec::new(),
+            bins: Vec::new(),
+        }
+    }
 }
 
 /// Where each task's block ended up, and the merge's bookkeeping.
@@ -118,8 +129,12 @@ struct Placed {
 #[derive(Debug, Default)]
 pub(crate) struct ParallelState {
     workers: Vec<Mutex<WorkerState>>,
+    /// The workers' node and leaf-reference chunks.
+    chunks: SharedChunks,
     /// The children offered to other workers this frame.
     offers: Mutex<Offers>,
+    /// The offered references a frame has room for.
+    offer_room: usize,
     tasks: Option<TaskPool<Task>>,
     clusters: Clusters,
     bins: Vec<u32>,
@@ -185,7 +200,8 @@ impl Spawn for TaskSpawner<'_> {
 }
 
 impl ParallelState {
-    /// Size the per-worker and per-slot state for `threads` workers.
+    /// Size the per-worker and per-slot state for `threads` workers and up
+    /// to `regions` regions.
     fn prepare(
         &mut self,
         config: &BuildConfig,
@@ -193,12 +209,16 @@ impl ParallelState {
         regions: usize,
     ) -> Result<(), Error> {
         if self.workers.len() < threads {
-            self.workers.resize_with(threads, Default::default);
+            let chunks = &self.chunks;
+            self.workers
+                .resize_with(threads, || Mutex::new(WorkerState::new(chunks.workspace())));
         }
+        // Done after every frame that ends well: nothing to do here unless
+        // the last one failed.
+        self.recycle(config)?;
         let per_region = 1usize << (config.spawn_depth + 1);
         let slots = regions * per_region;
         let offers = self.offers.get_mut();
-        offers.prims.clear();
         if offers.slots.len() < slots {
             offers.slots.resize(slots, Offer::default());
         }
@@ -212,7 +232,6 @@ impl ParallelState {
         }
         for w in &mut self.workers {
             let w = w.get_mut();
-            w.ws.reset(config.bins);
             w.blocks.clear();
             w.links.clear();
             // Room for every task and link a frame can make: no growth later.
@@ -223,6 +242,45 @@ impl ParallelState {
         self.placed.reserve(max_tasks);
         self.pending.reserve(max_tasks);
         self.shifts.reserve(max_tasks + 1);
+        // The top levels: fewer planes and nodes than regions, a link each.
+        self.clusters.planes.clear();
+        self.clusters.planes.reserve(regions);
+        self.top_nodes.clear();
+        self.top_nodes.reserve(regions);
+        self.top_links.clear();
+        self.top_links.reserve(regions);
+        self.region_depth.clear();
+        self.region_depth.reserve(regions);
+        Ok(())
+    }
+
+    /// Forget a frame, keeping its memory, and grow the memory where the
+    /// frame passed the room kept (see `grow_to`). Called as soon as a
+    /// frame's tree is out, so the frame that needed more pays for the
+    /// growth and the next one, if it needs no more, allocates nothing.
+    fn recycle(&mut self, config: &BuildConfig) -> Result<(), Error> {
+        // What the frame made in all, and the most index lists any worker
+        // held at once: any worker may get the largest task.
+        let (mut made, mut stack_peak) = ([0; 2], 0);
+        for w in &mut self.workers {
+            let ws = &w.get_mut().ws;
+            let [nodes, prims] = ws.made();
+            made = [made[0] + nodes, made[1] + prims];
+            stack_peak = stack_peak.max(ws.stack_peak());
+        }
+        self.chunks.prepare(made, self.workers.len())?;
+        for w in &mut self.workers {
+            w.get_mut()
+                .ws
+                .reset(config.bins, config.exact_threshold, stack_peak)?;
+        }
+        let offers = self.offers.get_mut();
+        let offered = offers.prims.len();
+        offers.prims.clear();
+        if let Some(room) = grow_to(self.offer_room, offered) {
+            offers.prims.reserve_exact(room);
+            self.offer_room = room;
+        }
         Ok(())
     }
 }
@@ -464,7 +522,8 @@ pub(crate) fn build_parallel(
     if let Some(e) = error.into_inner() {
         return Err(e);
     }
-    merge(state, next_id.into_inner() as usize, scene, meter, n, out)
+    merge(state, next_id.into_inner() as usize, scene, meter, n, out)?;
+    state.recycle(config)
 }
 
 /// Pre-order top levels over regions `a..b`: inner nodes at the clustering
@@ -543,6 +602,7 @@ fn merge(
 ) -> Result<(), Error> {
     let ParallelState {
         workers,
+        chunks,
         placed,
         top_nodes,
         top_links,
@@ -609,9 +669,12 @@ fn merge(
         });
     }
     meter.charge(total_nodes * 8 + total_prims * 4)?;
+    let [node_room, prim_room] = chunks.room();
     out.nodes.clear();
+    reserve_in_tree(&mut out.nodes, total_nodes, node_room);
     out.nodes.resize(total_nodes, Node::default());
     out.prim_indices.clear();
+    reserve_in_tree(&mut out.prim_indices, total_prims, prim_room);
     out.prim_indices.resize(total_prims, 0);
     out.bounds = scene;
     out.prim_count = n;

@@ -8,12 +8,18 @@
 //! so every release is the most recent allocation. A child that gets its
 //! parent's whole list (an empty-space cut-off) is built on the parent's
 //! list itself.
+//!
+//! The memory is kept from frame to frame and sized between frames (see
+//! [`Workspace::reset`] and [`SharedChunks`]), so a rebuild of a moving
+//! input allocates nothing once it has grown to the scene's larger frames.
 
-use kdray_runtime::{ChunkPool, ChunkStack, Span};
+use std::sync::Arc;
+
+use kdray_runtime::{ChunkPool, ChunkReserve, ChunkStack, Span};
 
 use super::binning::find_split_binned;
 use super::exact::{find_split_exact, ExactScratch};
-use super::memory::Charged;
+use super::memory::{grow_to, Charged};
 use super::prims::PrimBoxes;
 use super::split::{split_prims, Params, Split};
 use crate::geometry::Aabb;
@@ -24,6 +30,16 @@ use crate::Error;
 pub const LEFT: usize = 0;
 /// Stack index of the right lists.
 pub const RIGHT: usize = 1;
+
+/// Elements per chunk of the index-list stacks (a larger list gets a chunk
+/// of its own size).
+const STACK_CHUNK: usize = 1 << 16;
+
+/// log2 of the elements per chunk of the node and leaf-reference pools:
+/// small, so that the partly empty last chunk of each worker costs little
+/// (32 KiB of nodes), and large enough that taking one is rare (a lock
+/// every 4,096 nodes).
+const POOL_CHUNK_LOG2: u32 = 12;
 
 /// One worker's memory for subtree builds, kept from frame to frame.
 #[derive(Debug)]
@@ -38,34 +54,65 @@ pub struct Workspace {
     pub counts: Vec<u32>,
     /// Exact-SAH sweep scratch.
     pub exact: ExactScratch,
+    /// The live elements each stack is kept room for (in its first chunk).
+    stack_room: usize,
 }
 
+/// A workspace with chunks of its own.
 impl Default for Workspace {
     fn default() -> Self {
-        Workspace {
-            stacks: [ChunkStack::new(1 << 16), ChunkStack::new(1 << 16)],
-            nodes: ChunkPool::new(16),
-            leaf_prims: ChunkPool::new(16),
-            counts: Vec::new(),
-            exact: ExactScratch::default(),
-        }
+        SharedChunks::default().workspace()
     }
 }
 
 impl Workspace {
-    /// Forget the last frame's contents, keeping every chunk.
-    pub fn reset(&mut self, bins: usize) {
+    /// Nodes and leaf references made since the last reset.
+    pub fn made(&self) -> [usize; 2] {
+        [self.nodes.len(), self.leaf_prims.len()]
+    }
+
+    /// The most elements either index-list stack has held at once, over
+    /// every frame so far.
+    pub fn stack_peak(&self) -> usize {
+        self.stacks[LEFT]
+            .peak_used()
+            .max(self.stacks[RIGHT].peak_used())
+    }
+
+    /// Forget the last frame's contents, keeping the memory, and make room
+    /// for `bins` bins, exact sweeps over `exact_threshold` primitives, and
+    /// index lists of `stack_peak` elements live at once in one chunk of
+    /// each stack, with headroom when that passes the room (see
+    /// [`grow_to`]). `stack_peak` is the high-water mark of every stack of
+    /// every workspace of a build: any worker may get the largest task, and
+    /// either stack the longest path of lists (left turns keep lists on the
+    /// left stack, right turns on the right; which path is longest changes
+    /// as the input moves). Nodes and leaf references go back to the
+    /// workspace's [`SharedChunks`].
+    pub fn reset(
+        &mut self,
+        bins: usize,
+        exact_threshold: usize,
+        stack_peak: usize,
+    ) -> Result<(), Error> {
+        let room = grow_to(self.stack_room, stack_peak);
         for s in &mut self.stacks {
             s.reset();
+            if let Some(room) = room {
+                s.try_reserve(room)?;
+            }
         }
+        self.stack_room = room.unwrap_or(self.stack_room);
         self.nodes.reset();
         self.leaf_prims.reset();
         if self.counts.len() < 6 * bins {
             self.counts.resize(6 * bins, 0);
         }
+        self.exact.reserve(exact_threshold);
+        Ok(())
     }
 
-    /// Heap bytes held.
+    /// Heap bytes held (the pools: the chunks they hold now).
     pub fn capacity_bytes(&self) -> usize {
         self.stacks
             .iter()
@@ -75,6 +122,70 @@ impl Workspace {
             + self.leaf_prims.capacity_bytes()
             + self.counts.capacity() * 4
             + self.exact.capacity_bytes()
+    }
+}
+
+/// The node and leaf-reference chunks of a set of workspaces (one a
+/// worker), shared: a worker that builds more of a frame's tree takes more
+/// of them, so what is kept depends on the size of the tree, not on how the
+/// work fell to the workers.
+///
+/// The chunks are charged to a build's memory budget as workspaces take
+/// them; the spare ones between frames are at most what an earlier frame
+/// took, plus the headroom of [`SharedChunks::prepare`].
+#[derive(Debug)]
+pub struct SharedChunks {
+    nodes: Arc<ChunkReserve<Node>>,
+    leaf_prims: Arc<ChunkReserve<u32>>,
+    /// The nodes and leaf references, all workspaces together, the chunks
+    /// are kept for.
+    room: [usize; 2],
+}
+
+impl Default for SharedChunks {
+    fn default() -> Self {
+        SharedChunks {
+            nodes: Arc::new(ChunkReserve::new(POOL_CHUNK_LOG2)),
+            leaf_prims: Arc::new(ChunkReserve::new(POOL_CHUNK_LOG2)),
+            room: [0; 2],
+        }
+    }
+}
+
+impl SharedChunks {
+    /// A workspace whose pools take their chunks from this set.
+    pub fn workspace(&self) -> Workspace {
+        Workspace {
+            stacks: [ChunkStack::new(STACK_CHUNK), ChunkStack::new(STACK_CHUNK)],
+            nodes: ChunkPool::with_reserve(self.nodes.clone()),
+            leaf_prims: ChunkPool::with_reserve(self.leaf_prims.clone()),
+            counts: Vec::new(),
+            exact: ExactScratch::default(),
+            stack_room: 0,
+        }
+    }
+
+    /// Before a frame on `workspaces` workspaces of this set, which made
+    /// `made` nodes and leaf references together in the last frame (see
+    /// [`Workspace::made`]; call this before they are reset): when that
+    /// passed the room kept, keep chunks for half again as much (see
+    /// [`grow_to`]), however the next frame's work falls to the workspaces.
+    pub fn prepare(&mut self, made: [usize; 2], workspaces: usize) -> Result<(), Error> {
+        if let Some(room) = grow_to(self.room[0], made[0]) {
+            self.nodes.try_reserve(room, workspaces)?;
+            self.room[0] = room;
+        }
+        if let Some(room) = grow_to(self.room[1], made[1]) {
+            self.leaf_prims.try_reserve(room, workspaces)?;
+            self.room[1] = room;
+        }
+        Ok(())
+    }
+
+    /// The nodes and leaf references the chunks are kept for, all
+    /// workspaces together.
+    pub fn room(&self) -> [usize; 2] {
+        self.room
     }
 }
 
