@@ -11,12 +11,6 @@ use kdray::{generate, Mesh, Ray};
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator::new();
 
-fn allocations_of(f: impl FnOnce()) -> usize {
-    let before = GLOBAL.allocations();
-    f();
-    GLOBAL.allocations() - before
-}
-
 /// One frame's buffers.
 struct Frame {
     crowd: Crowd,
@@ -33,10 +27,10 @@ impl Frame {
         let (crowd, scene) = (&self.crowd, &mut self.scene);
         let (transforms, flat, rays) = (&mut self.transforms, &mut self.flat, &self.rays);
         [
-            allocations_of(|| crowd.transforms_at(time, transforms).unwrap()),
-            allocations_of(|| scene.update(transforms).unwrap()),
-            allocations_of(|| crowd.flatten_at(time, flat).unwrap()),
-            allocations_of(|| {
+            GLOBAL.allocations_during(|| crowd.transforms_at(time, transforms).unwrap()),
+            GLOBAL.allocations_during(|| scene.update(transforms).unwrap()),
+            GLOBAL.allocations_during(|| crowd.flatten_at(time, flat).unwrap()),
+            GLOBAL.allocations_during(|| {
                 let hits = rays.iter().filter(|r| scene.intersect(r).is_some()).count();
                 let blocked = rays.iter().filter(|r| scene.occluded(r)).count();
                 assert_eq!(hits, blocked);
@@ -65,22 +59,14 @@ fn crowd_frames_after_the_first_allocate_nothing() {
         for k in 0..3 {
             f.run(0.1 * k as f32);
         }
-        for k in 3..8 {
-            let [transforms, update, flatten, trace] = f.run(0.1 * k as f32);
-            assert_eq!(
-                [transforms, flatten, trace],
-                [0; 3],
-                "{count} copies, frame {k}"
-            );
-            // The parallel builder still grows its chunks now and then while
-            // the boxes move (a few allocations a frame in the first tens of
-            // frames); on one worker it has settled.
-            if threads == 1 {
-                assert_eq!(update, 0, "{count} copies, frame {k}");
-            }
+        // Moving boxes: the builder's memory has grown to what they need,
+        // on any number of workers.
+        for k in 3..40 {
+            let steps = f.run(0.1 * k as f32);
+            assert_eq!(steps, [0; 4], "{count} copies, frame {k}");
         }
         // The same frame again: nothing, on any number of workers.
-        let n = allocations_of(|| f.scene.update(&f.transforms).unwrap());
+        let n = GLOBAL.allocations_during(|| f.scene.update(&f.transforms).unwrap());
         assert_eq!(
             n, 0,
             "{count} copies: a repeated update allocated {n} times"
