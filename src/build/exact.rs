@@ -47,6 +47,14 @@ fn event(pos: f32, kind: u64) -> u64 {
 }
 
 impl ExactScratch {
+    /// Room for a sweep over `n` primitives without growing.
+    pub fn reserve(&mut self, n: usize) {
+        for v in [&mut self.lows, &mut self.highs, &mut self.planar] {
+            v.clear();
+            v.reserve(n);
+        }
+    }
+
     /// Heap bytes held.
     pub fn capacity_bytes(&self) -> usize {
         self.events.capacity() * 8

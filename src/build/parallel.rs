@@ -19,10 +19,10 @@ use kdray_runtime::{TaskContext, TaskPool, WorkerPool};
 use parking_lot::Mutex;
 
 use super::cluster::{bin_slice, choose_planes, Clusters};
-use super::memory::{Charged, MemoryMeter};
+use super::memory::{grow_to, reserve_in_tree, Charged, MemoryMeter};
 use super::prims::PrimBoxes;
 use super::split::Params;
-use super::subtree::{Child, LinkPoint, Spawn, Subtree, Workspace, LEFT};
+use super::subtree::{Child, LinkPoint, SharedChunks, Spawn, Subtree, Workspace, LEFT};
 use super::BuildConfig;
 use crate::geometry::{Aabb, Mesh};
 use crate::kdtree::{Node, NodeTree, MAX_NODE_FIELD};
@@ -47,14 +47,29 @@ pub(crate) struct Task {
     kind: TaskKind,
 }
 
-/// An offered child waiting for a worker: its own copy of the index list.
-#[derive(Debug, Default)]
-struct SpawnSlot {
+/// An offered child waiting for a worker; its index list is
+/// `Offers::prims[start..start + len]`.
+#[derive(Clone, Copy, Debug, Default)]
+struct Offer {
     cell: Aabb,
     geom: Aabb,
     depth: usize,
     heap: u32,
+    start: usize,
+    len: usize,
+}
+
+/// The children offered in one frame. Their index lists are copies (the
+/// offering worker releases its own at once), one after another in one
+/// buffer: it needs room for what a frame offers in all, which changes
+/// little from frame to frame, where a list per slot would need room for
+/// the largest child ever offered at that slot.
+#[derive(Debug, Default)]
+struct Offers {
+    /// Every offered list of the frame, in the order offered.
     prims: Vec<u32>,
+    /// The offered child of each spawn slot (region, heap position).
+    slots: Vec<Offer>,
 }
 
 /// One task's output in its worker's pools.
@@ -82,12 +97,23 @@ struct Link {
 }
 
 /// One worker's state, kept between frames.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 struct WorkerState {
     ws: Workspace,
     blocks: Vec<Block>,
     links: Vec<Link>,
     bins: Vec<u32>,
+}
+
+impl WorkerState {
+    fn new(ws: Workspace) -> WorkerState {
+        WorkerState {
+            ws,
+            blocks: Vec::new(),
+            links: Vec::new(),
+            bins: Vec::new(),
+        }
+    }
 }
 
 /// Where each task's block ended up, and the merge's bookkeeping.
@@ -103,7 +129,12 @@ struct Placed {
 #[derive(Debug, Default)]
 pub(crate) struct ParallelState {
     workers: Vec<Mutex<WorkerState>>,
-    slots: Vec<Mutex<SpawnSlot>>,
+    /// The workers' node and leaf-reference chunks.
+    chunks: SharedChunks,
+    /// The children offered to other workers this frame.
+    offers: Mutex<Offers>,
+    /// The offered references a frame has room for.
+    offer_room: usize,
     tasks: Option<TaskPool<Task>>,
     clusters: Clusters,
     bins: Vec<u32>,
@@ -119,7 +150,7 @@ pub(crate) struct ParallelState {
 /// builds them itself).
 struct TaskSpawner<'a> {
     ctx: &'a TaskContext<'a, Task>,
-    slots: &'a [Mutex<SpawnSlot>],
+    offers: &'a Mutex<Offers>,
     links: &'a mut Vec<Link>,
     next_id: &'a AtomicU32,
     /// First slot of this region's subtree.
@@ -134,23 +165,30 @@ impl Spawn for TaskSpawner<'_> {
             return false;
         }
         let slot = self.slot_base + child.heap as usize;
-        {
-            let mut s = self.slots[slot].lock();
-            s.cell = child.cell;
-            s.geom = child.geom;
-            s.depth = child.depth;
-            s.heap = child.heap;
-            s.prims.clear();
-            s.prims.extend_from_slice(child.prims);
-        }
         let id = self.next_id.fetch_add(1, Ordering::Relaxed);
         let task = Task {
             id,
             kind: TaskKind::Spawned(slot as u32),
         };
+        // Queue the task, then copy its list, both under the lock the worker
+        // that takes it waits on: an offer the full pool refuses copies
+        // nothing.
+        let mut offers = self.offers.lock();
         if self.ctx.try_push(task).is_err() {
             return false;
         }
+        let Offers { prims, slots } = &mut *offers;
+        let start = prims.len();
+        prims.extend_from_slice(child.prims);
+        slots[slot] = Offer {
+            cell: child.cell,
+            geom: child.geom,
+            depth: child.depth,
+            heap: child.heap,
+            start,
+            len: child.prims.len(),
+        };
+        drop(offers);
         self.links.push(Link {
             at,
             right: true,
@@ -162,7 +200,8 @@ impl Spawn for TaskSpawner<'_> {
 }
 
 impl ParallelState {
-    /// Size the per-worker and per-slot state for `threads` workers.
+    /// Size the per-worker and per-slot state for `threads` workers and up
+    /// to `regions` regions.
     fn prepare(
         &mut self,
         config: &BuildConfig,
@@ -170,12 +209,18 @@ impl ParallelState {
         regions: usize,
     ) -> Result<(), Error> {
         if self.workers.len() < threads {
-            self.workers.resize_with(threads, Default::default);
+            let chunks = &self.chunks;
+            self.workers
+                .resize_with(threads, || Mutex::new(WorkerState::new(chunks.workspace())));
         }
+        // Done after every frame that ends well: nothing to do here unless
+        // the last one failed.
+        self.recycle(config)?;
         let per_region = 1usize << (config.spawn_depth + 1);
         let slots = regions * per_region;
-        if self.slots.len() < slots {
-            self.slots.resize_with(slots, Default::default);
+        let offers = self.offers.get_mut();
+        if offers.slots.len() < slots {
+            offers.slots.resize(slots, Offer::default());
         }
         let max_tasks = regions + slots;
         let capacity_ok = self
@@ -187,7 +232,6 @@ impl ParallelState {
         }
         for w in &mut self.workers {
             let w = w.get_mut();
-            w.ws.reset(config.bins);
             w.blocks.clear();
             w.links.clear();
             // Room for every task and link a frame can make: no growth later.
@@ -198,6 +242,45 @@ impl ParallelState {
         self.placed.reserve(max_tasks);
         self.pending.reserve(max_tasks);
         self.shifts.reserve(max_tasks + 1);
+        // The top levels: fewer planes and nodes than regions, a link each.
+        self.clusters.planes.clear();
+        self.clusters.planes.reserve(regions);
+        self.top_nodes.clear();
+        self.top_nodes.reserve(regions);
+        self.top_links.clear();
+        self.top_links.reserve(regions);
+        self.region_depth.clear();
+        self.region_depth.reserve(regions);
+        Ok(())
+    }
+
+    /// Forget a frame, keeping its memory, and grow the memory where the
+    /// frame passed the room kept (see `grow_to`). Called as soon as a
+    /// frame's tree is out, so the frame that needed more pays for the
+    /// growth and the next one, if it needs no more, allocates nothing.
+    fn recycle(&mut self, config: &BuildConfig) -> Result<(), Error> {
+        // What the frame made in all, and the most index lists any worker
+        // held at once: any worker may get the largest task.
+        let (mut made, mut stack_peak) = ([0; 2], 0);
+        for w in &mut self.workers {
+            let ws = &w.get_mut().ws;
+            let [nodes, prims] = ws.made();
+            made = [made[0] + nodes, made[1] + prims];
+            stack_peak = stack_peak.max(ws.stack_peak());
+        }
+        self.chunks.prepare(made, self.workers.len())?;
+        for w in &mut self.workers {
+            w.get_mut()
+                .ws
+                .reset(config.bins, config.exact_threshold, stack_peak)?;
+        }
+        let offers = self.offers.get_mut();
+        let offered = offers.prims.len();
+        offers.prims.clear();
+        if let Some(room) = grow_to(self.offer_room, offered) {
+            offers.prims.reserve_exact(room);
+            self.offer_room = room;
+        }
         Ok(())
     }
 }
@@ -334,7 +417,7 @@ pub(crate) fn build_parallel(
     let per_region = 1usize << (config.spawn_depth + 1);
     let heap_limit = 1u32 << (config.spawn_depth + 1);
     let clusters = &state.clusters;
-    let slots = &state.slots;
+    let offers = &state.offers;
     let region_depth = &state.region_depth;
     let run = |ctx: &TaskContext<'_, Task>, task: Task| {
         if error.lock().is_some() {
@@ -370,14 +453,18 @@ pub(crate) fn build_parallel(
             }
             TaskKind::Regions => unreachable!("region tokens are unpacked before a block starts"),
             TaskKind::Spawned(s) => {
-                let slot = slots[s as usize].lock();
-                let span = ws.stacks[LEFT].alloc(slot.prims.len());
-                ws.stacks[LEFT].get_mut(span).copy_from_slice(&slot.prims);
+                // Waits for the offering worker to finish writing the list.
+                let offers = offers.lock();
+                let o = offers.slots[s as usize];
+                let span = ws.stacks[LEFT].alloc(o.len);
+                ws.stacks[LEFT]
+                    .get_mut(span)
+                    .copy_from_slice(&offers.prims[o.start..o.start + o.len]);
                 (
-                    slot.cell,
-                    slot.geom,
-                    slot.depth,
-                    slot.heap,
+                    o.cell,
+                    o.geom,
+                    o.depth,
+                    o.heap,
                     s as usize / per_region,
                     span,
                 )
@@ -390,7 +477,7 @@ pub(crate) fn build_parallel(
             ws,
             spawn: TaskSpawner {
                 ctx,
-                slots,
+                offers,
                 links,
                 next_id: &next_id,
                 slot_base: region * per_region,
@@ -435,7 +522,8 @@ pub(crate) fn build_parallel(
     if let Some(e) = error.into_inner() {
         return Err(e);
     }
-    merge(state, next_id.into_inner() as usize, scene, meter, n, out)
+    merge(state, next_id.into_inner() as usize, scene, meter, n, out)?;
+    state.recycle(config)
 }
 
 /// Pre-order top levels over regions `a..b`: inner nodes at the clustering
@@ -514,6 +602,7 @@ fn merge(
 ) -> Result<(), Error> {
     let ParallelState {
         workers,
+        chunks,
         placed,
         top_nodes,
         top_links,
@@ -580,9 +669,12 @@ fn merge(
         });
     }
     meter.charge(total_nodes * 8 + total_prims * 4)?;
+    let [node_room, prim_room] = chunks.room();
     out.nodes.clear();
+    reserve_in_tree(&mut out.nodes, total_nodes, node_room);
     out.nodes.resize(total_nodes, Node::default());
     out.prim_indices.clear();
+    reserve_in_tree(&mut out.prim_indices, total_prims, prim_room);
     out.prim_indices.resize(total_prims, 0);
     out.bounds = scene;
     out.prim_count = n;
