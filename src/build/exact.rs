@@ -47,12 +47,11 @@ fn event(pos: f32, kind: u64) -> u64 {
 }
 
 impl ExactScratch {
-    /// Room for a sweep over `n` primitives without growing.
+    /// Room for a sweep over `n` primitives without growing (two events
+    /// each at most).
     pub fn reserve(&mut self, n: usize) {
-        for v in [&mut self.lows, &mut self.highs, &mut self.planar] {
-            v.clear();
-            v.reserve(n);
-        }
+        self.events.clear();
+        self.events.reserve(2 * n);
     }
 
     /// Heap bytes held.
