@@ -729,7 +729,7 @@ pub fn check_obj(data: &[u8]) {
     let names_device = ["/dev", "/proc", "/sys", "/run"]
         .iter()
         .any(|d| data.windows(d.len()).any(|w| w == d.as_bytes()));
-    if data.len() > MAX_OBJ_BYTES || names_device || hits_tobj_short_vector_panic(data) {
+    if data.len() > MAX_OBJ_BYTES || names_device {
         return;
     }
     let scratch = Scratch::new();
@@ -751,29 +751,6 @@ pub fn check_obj(data: &[u8]) {
     scratch.write("t.png", texture);
     let path = scratch.write("with-mtl.obj", &text);
     check_obj_file(&path);
-}
-
-/// True when an MTL line that kdray would hand to tobj 4.0.5 makes it
-/// panic: `Ka`, `Kd`, `Ks` or `Ke` followed by fewer than three words that
-/// all parse as numbers (`parse_float3` unwraps a failed conversion of the
-/// parsed values to `[f32; 3]`; tobj's own `lib.rs:783`). kdray's
-/// `load_scene` passes such a file straight to `tobj::load_mtl_buf`, so the
-/// bug is reported, the reproducer kept in `fuzz/known-crashes/obj/`, and
-/// inputs that would hit it are skipped here until `load_scene` guards
-/// against it; then this filter goes and the reproducer moves into the
-/// corpus. Any line of the input is checked, since an OBJ may name any file
-/// as its MTL, itself included.
-fn hits_tobj_short_vector_panic(data: &[u8]) -> bool {
-    // Lines of each part (the NUL bytes split the OBJ from its MTL).
-    let text = String::from_utf8_lossy(data);
-    text.split(['\n', '\0']).any(|line| {
-        let mut words = line.split_whitespace();
-        if !matches!(words.next(), Some("Ka" | "Kd" | "Ks" | "Ke")) {
-            return false;
-        }
-        let values: Vec<&str> = words.take(3).collect();
-        values.len() < 3 && values.iter().all(|w| w.parse::<f32>().is_ok())
-    })
 }
 
 /// Load one OBJ file both ways; whatever loads must agree, build, validate
