@@ -148,6 +148,28 @@ fn degenerate_rays() {
 }
 
 #[test]
+fn ray_one_ulp_out_of_a_triangles_plane() {
+    // Found by the `build_tree` fuzz target: a ray one ulp out of a
+    // triangle's plane got a hit whose f32 distance was noise over noise, a
+    // point far from the triangle, which brute force reported and a tree
+    // (which never passed the triangle's cells) did not.
+    let tri = [
+        Vec3::new(3.75, 2.75, 3.0),
+        Vec3::new(4.0, 3.0, -13.5),
+        Vec3::new(4.0, 3.0, 2.0),
+    ];
+    let one = Mesh::new(tri.to_vec(), vec![[0, 1, 2]]).unwrap();
+    let dir = Vec3::from_array([3212137814u32, 3212137813, 1068848469].map(f32::from_bits));
+    let origin = Vec3::new(2.875, 1.875, -3.25);
+    let rays = [
+        Ray::new(origin, dir),
+        Ray::with_interval(origin, dir, 0.0, 1.0000001),
+        Ray::with_interval(origin, dir, f32::NEG_INFINITY, f32::INFINITY),
+    ];
+    check("the fuzzer's triangle", &one, &rays);
+}
+
+#[test]
 fn closed_mesh_through_every_shared_vertex() {
     let mesh = generate::icosphere(4);
     let tree = Builder::new(BuildConfig::default().with_threads(1))

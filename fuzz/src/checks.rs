@@ -152,8 +152,7 @@ fn check_tree(what: &str, mesh: &Mesh, tree: &KdTree, reference: &BruteForce, ra
         let got = tree.intersect(ray);
         let occluded = tree.occluded(ray);
         if (hit_key(got) != hit_key(want) || occluded != want.is_some())
-            && (want.is_some_and(|h| is_off_triangle(mesh, ray, &h))
-                || shear_underflows(ray)
+            && (shear_underflows(ray)
                 || ray
                     .dir
                     .to_array()
@@ -191,22 +190,6 @@ fn check_tree(what: &str, mesh: &Mesh, tree: &KdTree, reference: &BruteForce, ra
             );
         }
     }
-}
-
-/// True when the point of a hit lies clearly outside its triangle's box:
-/// the watertight test's answer for a ray (almost) in the triangle's plane,
-/// whose `t` is then a rounding artefact (a tiny determinant divides a tiny
-/// numerator). Brute force reports such a hit wherever the ray is, a tree
-/// only where the ray passes the triangle's cells, so they may disagree.
-/// This is a known bug of `intersect_triangle` (reproducer in
-/// `fuzz/known-crashes/build_tree/`); the checks skip rays whose
-/// disagreement it explains until the triangle test rejects such hits.
-fn is_off_triangle(mesh: &Mesh, ray: &Ray, hit: &Hit) -> bool {
-    let [a, b, c] = mesh.triangle(hit.prim as usize);
-    let (lo, hi) = (a.min(b).min(c), a.max(b).max(c));
-    let p = ray.at(hit.t);
-    let margin = 1e-4 * ((hi - lo).max_element() + p.abs().max_element());
-    (lo - p).max_element() > margin || (p - hi).max_element() > margin
 }
 
 // A direction component below 2^-128 in size has an infinite reciprocal:

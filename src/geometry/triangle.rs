@@ -1,11 +1,53 @@
 //! Watertight ray-triangle intersection (Woop, Benthin, Wald: "Watertight
-//! Ray/Triangle Intersection", JCGT 2013).
+//! Ray/Triangle Intersection", JCGT 2013), with exact decisions.
 //!
 //! The ray is sheared so that it runs along +z through the origin; the
 //! triangle's 2D edge functions are then evaluated with the same arithmetic
 //! for both triangles sharing an edge, so a ray through a shared edge or
-//! vertex of a closed mesh hits at least one of them. Edge functions that
-//! come out exactly zero are recomputed in `f64`, as the paper advises.
+//! vertex of a closed mesh hits at least one of them.
+//!
+//! # Exact decisions, accurate distances
+//!
+//! Call the vertices after the shear, as computed in `f32` (`ax`, `ay`,
+//! `az = sz * a[kz]`, ...), the *sheared triangle*. Each coordinate is a
+//! function of one mesh vertex and the ray alone, so triangles that share a
+//! vertex share its sheared coordinates. The test answers for the sheared
+//! triangle, exactly where it decides and accurately where it measures:
+//!
+//! - **Hit or miss.** The ray (the z axis) meets the sheared triangle iff
+//!   the exact edge functions `E = cx * by - cy * bx` (and the other two) do
+//!   not have opposite signs. The `f32` value `e = fl(fl(p) - fl(q))` of
+//!   `p - q` has the sign of `E` whenever `|e| > 2^-22 |fl(p)|` and
+//!   `|e| > 2^-120` (see `Edges::certain`); when any of the three is not
+//!   certain this way, all three are recomputed in `f64`, where the products
+//!   of two `f32` are exact and the difference is rounded once, so its sign
+//!   is exact. Either way the sign used is the exact sign of `E`, so the
+//!   decision is exact; and since the triangle on the other side of an edge
+//!   computes the same edge function negated, a ray through a shared edge
+//!   or vertex hits one of them (both when an edge function is zero).
+//! - **Distance.** When the signs agree, `t = (E_u az + E_v bz + E_w cz) /
+//!   (E_u + E_v + E_w)` is a convex combination of the depths: the hit point
+//!   `(0, 0, t)` lies in the sheared triangle. The `f32` evaluation's error
+//!   in the edge functions moves `t` by at most `dz * sum |e_i - E_i| / |det|`
+//!   (`dz` the spread of the depths; from `t(e) - t(E) = sum (e_i - E_i)
+//!   (z_i - t(E)) / sum e_i`). That is small unless `det` is small against
+//!   the products it cancels: a ray (nearly) in the triangle's plane, whose
+//!   `f32` distance is noise over noise and may put the hit anywhere on the
+//!   line, far from the triangle (a kd-tree then finds it only where the ray
+//!   happens to pass the triangle's cells, brute force always). Such hits
+//!   (`Edges::is_conditioned`) are measured in `f64` as well, where `t`
+//!   is the depth of a point of the sheared triangle to about `2^-50` of the
+//!   depths. The rest keep the `f32` value (the same bits as without this
+//!   check), whose edge functions move it by at most `3e-6 dz`: below
+//!   traversal's widening of plane crossings, `1e-5` of the ray's extent in
+//!   the scene box, unless the triangle's depths spread over more than
+//!   three times that extent.
+//!
+//! So a reported hit is a point of the sheared triangle, which lies within
+//! a rounding of the vertices (relative to their distance from the ray's
+//! origin) of the mesh's triangle: inside the cells that hold the triangle,
+//! up to traversal's widening, which is what makes a kd-tree and a loop over
+//! all triangles give the same answer.
 
 use glam::Vec3;
 
@@ -66,11 +108,21 @@ impl RayShear {
             sz: 1.0 / d[kz],
         }
     }
+
+    /// A vertex relative to the ray's origin, in the shear's axis order
+    /// (`kx`, `ky`, `kz`).
+    #[inline(always)]
+    fn relative(&self, p: Vec3) -> [f32; 3] {
+        let r = p - self.origin;
+        [r[self.kx], r[self.ky], r[self.kz]]
+    }
 }
 
 /// Intersect a sheared ray with the triangle `(p0, p1, p2)`; a hit counts
 /// when `t_min < t < t_max`. Both faces are hit; degenerate (zero-area)
-/// triangles and rays in the triangle's plane never hit.
+/// triangles and rays in the triangle's plane never hit. The decision is
+/// exact for the sheared triangle and a hit's point lies in it (see the
+/// module docs).
 #[inline]
 pub fn intersect_triangle(
     ray: &RayShear,
@@ -80,32 +132,209 @@ pub fn intersect_triangle(
     t_min: f32,
     t_max: f32,
 ) -> Option<TriangleHit> {
-    let (kx, ky, kz) = (ray.kx, ray.ky, ray.kz);
-    // Vertices relative to the ray origin.
-    let a = p0 - ray.origin;
-    let b = p1 - ray.origin;
-    let c = p2 - ray.origin;
-    // Shear and scale the vertices.
-    let ax = a[kx] - ray.sx * a[kz];
-    let ay = a[ky] - ray.sy * a[kz];
-    let bx = b[kx] - ray.sx * b[kz];
-    let by = b[ky] - ray.sy * b[kz];
-    let cx = c[kx] - ray.sx * c[kz];
-    let cy = c[ky] - ray.sy * c[kz];
-    // Scaled barycentrics (2D edge functions).
-    let mut u = cx * by - cy * bx;
-    let mut v = ax * cy - ay * cx;
-    let mut w = bx * ay - by * ax;
-    // Exactly on an edge in f32: decide it in f64.
-    if u == 0.0 || v == 0.0 || w == 0.0 {
-        let (ax, ay, bx, by, cx, cy) = (
-            ax as f64, ay as f64, bx as f64, by as f64, cx as f64, cy as f64,
-        );
-        u = narrow_keeping_sign(cx * by - cy * bx);
-        v = narrow_keeping_sign(ax * cy - ay * cx);
-        w = narrow_keeping_sign(bx * ay - by * ax);
+    let abc = [ray.relative(p0), ray.relative(p1), ray.relative(p2)];
+    let e = Edges::new(ray.sx, ray.sy, &abc);
+    if !e.certain() {
+        return intersect_exact(ray.sx, ray.sy, ray.sz, &abc, t_min, t_max);
     }
-    // Outside when the signs differ.
+    if e.opposite_signs() {
+        return None;
+    }
+    let (hit, det) = e.hit(ray.sz, &abc);
+    if !e.is_conditioned(det, hit.t) {
+        return intersect_exact(ray.sx, ray.sy, ray.sz, &abc, t_min, t_max);
+    }
+    (hit.t > t_min && hit.t < t_max).then_some(hit)
+}
+
+/// [`intersect_triangle`] without branches, for loops over many rays or
+/// triangles that the compiler vectorises: `abc` are the vertices relative
+/// to the ray's origin in the shear's axis order. `hit` is an `f32` hit in
+/// `(t_min, t_max)` with `t`, `u`, `v` as `intersect_triangle` gives them;
+/// `exact` asks for [`intersect_triangle`] itself, which then decides in
+/// `f64` (and `hit` is false).
+#[inline(always)]
+pub(crate) fn intersect_lane(
+    sx: f32,
+    sy: f32,
+    sz: f32,
+    abc: &[[f32; 3]; 3],
+    t_min: f32,
+    t_max: f32,
+) -> LaneHit {
+    let e = Edges::new(sx, sy, abc);
+    let (h, det) = e.hit(sz, abc);
+    // Bitwise `&` and `|` of the conditions, not `&&` and `||`: no branch.
+    let (certain, inside) = (e.certain(), !e.opposite_signs());
+    let conditioned = e.is_conditioned(det, h.t);
+    LaneHit {
+        t: h.t,
+        u: h.u,
+        v: h.v,
+        hit: certain & inside & conditioned & (h.t > t_min) & (h.t < t_max),
+        exact: !certain | (inside & !conditioned),
+    }
+}
+
+/// The answer of [`intersect_lane`].
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct LaneHit {
+    pub t: f32,
+    pub u: f32,
+    pub v: f32,
+    pub hit: bool,
+    pub exact: bool,
+}
+
+/// `2^22`: an `f32` edge function this many times smaller than its first
+/// product may have the wrong sign (`Edges::certain`).
+const CERTAIN_RATIO: f32 = 4_194_304.0;
+
+/// `2^-120`: below this an edge function's products may have lost bits to
+/// underflow (`Edges::certain`).
+const CERTAIN_MIN: f32 = f32::from_bits(7 << 23);
+
+/// `2^-3`: a hit whose determinant is smaller than this times the largest
+/// product has its distance measured in `f64` (`Edges::is_conditioned`).
+const CONDITIONED_RATIO: f32 = 0.125;
+
+/// The 2D edge functions of the sheared triangle in `f32`.
+#[derive(Clone, Copy, Debug)]
+struct Edges {
+    u: f32,
+    v: f32,
+    w: f32,
+    /// The largest of the first products (`cx * by`, `ax * cy`, `bx * ay`)
+    /// in size: what the edge functions cancel.
+    big: f32,
+}
+
+impl Edges {
+    /// Shear the vertices (relative to the origin, in the shear's axis
+    /// order) and evaluate the edge functions.
+    #[inline(always)]
+    fn new(sx: f32, sy: f32, [a, b, c]: &[[f32; 3]; 3]) -> Edges {
+        let ax = a[0] - sx * a[2];
+        let ay = a[1] - sy * a[2];
+        let bx = b[0] - sx * b[2];
+        let by = b[1] - sy * b[2];
+        let cx = c[0] - sx * c[2];
+        let cy = c[1] - sy * c[2];
+        let (pu, pv, pw) = (cx * by, ax * cy, bx * ay);
+        Edges {
+            u: pu - cy * bx,
+            v: pv - ay * cx,
+            w: pw - by * ax,
+            big: max(max(pu.abs(), pv.abs()), pw.abs()),
+        }
+    }
+
+    /// True when every edge function has the sign of its exact value.
+    ///
+    /// For one of them, `e = fl(p - q)` with `p = fl(x1 y1)`, `q = fl(x2 y2)`
+    /// and `E = x1 y1 - x2 y2`, unit roundoff `u = 2^-24`: each product is
+    /// off by at most `u |p|` (or `u |q|`) plus `2^-150` below the normal
+    /// range, and the subtraction by `u |p - q|`, so with `|q| <= |p| + |p -
+    /// q|` and `|p - q| <= |e| / (1 - u)`,
+    /// `|e - E| <= 2u |p| + 2u |e| / (1 - u) + 2^-149`.
+    /// If `|e| > 2^-22 |p|` and `|e| > 2^-120` that is below
+    /// `|e| (1/2 + 2^-22 + 2^-29) < |e|`, so `E` has the sign of `e` (and is
+    /// not zero). Checked here for the smallest `|e|` against the largest
+    /// `|p|`, which implies it for each edge.
+    #[inline(always)]
+    fn certain(&self) -> bool {
+        let smallest = min(min(self.u.abs(), self.v.abs()), self.w.abs());
+        (smallest * CERTAIN_RATIO > self.big) & (smallest > CERTAIN_MIN)
+    }
+
+    /// True when the edge functions, known to be certain and so not zero,
+    /// do not all have one sign (their sign bits differ).
+    #[inline(always)]
+    fn opposite_signs(&self) -> bool {
+        let u = self.u.to_bits();
+        ((u ^ self.v.to_bits()) | (u ^ self.w.to_bits())) >> 31 != 0
+    }
+
+    /// The hit's distance and barycentrics in `f32`, and the determinant.
+    #[inline(always)]
+    fn hit(&self, sz: f32, [a, b, c]: &[[f32; 3]; 3]) -> (TriangleHit, f32) {
+        let (u, v, w) = (self.u, self.v, self.w);
+        let det = u + v + w;
+        // Scaled hit distance.
+        let t_scaled = u * (sz * a[2]) + v * (sz * b[2]) + w * (sz * c[2]);
+        let rcp = 1.0 / det;
+        let hit = TriangleHit {
+            t: t_scaled * rcp,
+            u: v * rcp,
+            v: w * rcp,
+        };
+        (hit, det)
+    }
+
+    /// True when the `f32` distance of a hit (certain edge functions of one
+    /// sign) is accurate: `|det| >= 2^-3` of the largest product, and `det`
+    /// and `t` finite.
+    ///
+    /// From the bound in [`Edges::certain`], the three edge functions are
+    /// off by at most `6u big + 2.0001u |det| + 3 * 2^-149` together, so
+    /// with `|det| >= big / 8` they move `t` by at most `50u dz < 3e-6 dz`
+    /// (module docs): below half of traversal's `1e-5`. `2^-3` is the
+    /// largest power of two for which that holds.
+    #[inline(always)]
+    fn is_conditioned(&self, det: f32, t: f32) -> bool {
+        let det = det.abs();
+        (det >= self.big * CONDITIONED_RATIO) & (det < f32::INFINITY) & (t.abs() < f32::INFINITY)
+    }
+}
+
+/// `a.min(b)` as a select, which vectorises to one instruction; `NaN`s
+/// make [`Edges::certain`] or [`Edges::is_conditioned`] fail either way.
+#[inline(always)]
+fn min(a: f32, b: f32) -> f32 {
+    if a < b {
+        a
+    } else {
+        b
+    }
+}
+
+/// `a.max(b)` as a select; see [`min`].
+#[inline(always)]
+fn max(a: f32, b: f32) -> f32 {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
+/// The test of the sheared triangle in `f64`: exact signs (products of two
+/// `f32` are exact in `f64`, and the difference is rounded once) and the
+/// distance to about `2^-50` of the depths (see the module docs).
+#[cold]
+#[inline(never)]
+fn intersect_exact(
+    sx: f32,
+    sy: f32,
+    sz: f32,
+    [a, b, c]: &[[f32; 3]; 3],
+    t_min: f32,
+    t_max: f32,
+) -> Option<TriangleHit> {
+    // The sheared vertices, rounded in f32 exactly as `Edges::new` does.
+    let wide = |p: &[f32; 3]| {
+        (
+            f64::from(p[0] - sx * p[2]),
+            f64::from(p[1] - sy * p[2]),
+            f64::from(sz * p[2]),
+        )
+    };
+    let ((ax, ay, az), (bx, by, bz), (cx, cy, cz)) = (wide(a), wide(b), wide(c));
+    let u = cx * by - cy * bx;
+    let v = ax * cy - ay * cx;
+    let w = bx * ay - by * ax;
+    // Outside when the signs differ (a NaN from an infinite coordinate makes
+    // the determinant NaN below).
     if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
         return None;
     }
@@ -113,34 +342,15 @@ pub fn intersect_triangle(
     if det == 0.0 || det.is_nan() {
         return None;
     }
-    // Scaled hit distance.
-    let az = ray.sz * a[kz];
-    let bz = ray.sz * b[kz];
-    let cz = ray.sz * c[kz];
-    let t_scaled = u * az + v * bz + w * cz;
-    let rcp = 1.0 / det;
-    let t = t_scaled * rcp;
+    let t = ((u * az + v * bz + w * cz) / det) as f32;
     if !(t > t_min && t < t_max) {
         return None;
     }
     Some(TriangleHit {
         t,
-        u: v * rcp,
-        v: w * rcp,
+        u: (v / det) as f32,
+        v: (w / det) as f32,
     })
-}
-
-/// An edge function computed in `f64`, as an `f32` with its sign: one too
-/// small for an `f32` becomes the smallest denormal of its sign, not zero,
-/// which would put the ray on an edge that it misses.
-#[inline]
-fn narrow_keeping_sign(x: f64) -> f32 {
-    let narrow = x as f32;
-    if narrow == 0.0 && x != 0.0 {
-        f32::from_bits(1).copysign(x.signum() as f32)
-    } else {
-        narrow
-    }
 }
 
 #[cfg(test)]
@@ -197,6 +407,63 @@ mod tests {
             Vec3::new(f32::from_bits(4), 0.0, 0.0),
         ];
         assert!(hit(Vec3::new(0.0, -1.1529215e18, 0.0), Vec3::Y, tri).is_none());
+    }
+
+    /// True when `p` lies in the box of `tri`, grown by `1e-5` of the
+    /// coordinates' size.
+    fn near_box(p: Vec3, tri: [Vec3; 3]) -> bool {
+        let (lo, hi) = (
+            tri[0].min(tri[1]).min(tri[2]),
+            tri[0].max(tri[1]).max(tri[2]),
+        );
+        let margin = 1e-5 * (lo.abs().max(hi.abs()).max_element() + p.abs().max_element());
+        (lo - p).max_element() <= margin && (p - hi).max_element() <= margin
+    }
+
+    #[test]
+    fn every_hit_lies_on_its_triangle_for_rays_in_its_plane() {
+        // Rays from points of each triangle's plane towards others, their
+        // directions nudged by a few ulps: (nearly) coplanar, where an f32
+        // distance is noise over noise (found by the `build_tree` fuzz
+        // target; its case is in tests/stress.rs).
+        let mut rng = crate::generate::Rng::new(11);
+        let mut hits = 0;
+        for _ in 0..1000 {
+            let tri = [rng.vec3() * 8.0, rng.vec3() * 8.0, rng.vec3() * 8.0];
+            let (e1, e2) = (tri[1] - tri[0], tri[2] - tri[0]);
+            let in_plane = |s: f32, t: f32| tri[0] + e1 * s + e2 * t;
+            for _ in 0..40 {
+                let o = in_plane(rng.range(-2.0, 3.0), rng.range(-2.0, 3.0));
+                let target = in_plane(rng.range(-1.0, 2.0), rng.range(-1.0, 2.0));
+                // By 0 to 2^12 ulps: from exactly coplanar (as far as f32
+                // goes) to clearly off the plane but still grazing.
+                let ulps: i32 = [0, 1, 2, 1 << 4, 1 << 8, 1 << 12][rng.below(6)];
+                let mut nudge = |x: f32| {
+                    let step = ulps * (rng.below(3) as i32 - 1);
+                    f32::from_bits((x.to_bits() as i32).wrapping_add(step) as u32)
+                };
+                let d = target - o;
+                let d = Vec3::new(nudge(d.x), nudge(d.y), nudge(d.z));
+                let shear = RayShear::new(&Ray::new(o, d));
+                let [a, b, c] = tri;
+                let lane = [a, b, c].map(|p| shear.relative(p));
+                if let Some(h) = intersect_triangle(&shear, a, b, c, f32::MIN, f32::MAX) {
+                    hits += 1;
+                    let p = o + d * h.t;
+                    assert!(near_box(p, tri), "{o} + t {d}: t = {} at {p}, {tri:?}", h.t);
+                }
+                // The lane form agrees where it decides itself.
+                let l = intersect_lane(shear.sx, shear.sy, shear.sz, &lane, f32::MIN, f32::MAX);
+                if !l.exact {
+                    let want = intersect_triangle(&shear, a, b, c, f32::MIN, f32::MAX);
+                    assert_eq!(
+                        l.hit.then_some((l.t, l.u, l.v)),
+                        want.map(|h| (h.t, h.u, h.v))
+                    );
+                }
+            }
+        }
+        assert!(hits > 100, "only {hits} hits: the test lost its point");
     }
 
     #[test]

@@ -3,13 +3,13 @@
 //! the ones every tree must give bit for bit.
 //!
 //! [`BruteForce`] packs the triangles eight to a block, structure of arrays,
-//! so the compiler vectorises the loop; lanes whose edge functions come out
-//! exactly zero are redone by the scalar test, which keeps the answer
-//! identical to [`intersect_triangle`]'s.
+//! so the compiler vectorises the loop; lanes that the `f32` test cannot
+//! decide are redone by the scalar test (which decides them in `f64`), so
+//! the answer is identical to [`intersect_triangle`]'s.
 
 use glam::Vec3;
 
-use crate::geometry::{intersect_triangle, Hit, Mesh, Ray, RayShear};
+use crate::geometry::{intersect_lane, intersect_triangle, Hit, Mesh, Ray, RayShear};
 
 const LANES: usize = 8;
 
@@ -102,29 +102,15 @@ impl BruteForce {
             let (p1x, p1y, p1z) = (&b.v[1][kx], &b.v[1][ky], &b.v[1][kz]);
             let (p2x, p2y, p2z) = (&b.v[2][kx], &b.v[2][ky], &b.v[2][kz]);
             for i in 0..LANES {
-                let (a_x, a_y, a_z) = (p0x[i] - ox, p0y[i] - oy, p0z[i] - oz);
-                let (b_x, b_y, b_z) = (p1x[i] - ox, p1y[i] - oy, p1z[i] - oz);
-                let (c_x, c_y, c_z) = (p2x[i] - ox, p2y[i] - oy, p2z[i] - oz);
-                let ax = a_x - s.sx * a_z;
-                let ay = a_y - s.sy * a_z;
-                let bx = b_x - s.sx * b_z;
-                let by = b_y - s.sy * b_z;
-                let cx = c_x - s.sx * c_z;
-                let cy = c_y - s.sy * c_z;
-                let u = cx * by - cy * bx;
-                let v = ax * cy - ay * cx;
-                let w = bx * ay - by * ax;
-                redo[i] = ((u == 0.0) | (v == 0.0) | (w == 0.0)) as u32;
-                let neg = (u < 0.0) | (v < 0.0) | (w < 0.0);
-                let pos = (u > 0.0) | (v > 0.0) | (w > 0.0);
-                let det = u + v + w;
-                let ts = u * (s.sz * a_z) + v * (s.sz * b_z) + w * (s.sz * c_z);
-                let rcp = 1.0 / det;
-                t[i] = ts * rcp;
-                bu[i] = v * rcp;
-                bv[i] = w * rcp;
-                ok[i] =
-                    (!(neg & pos) & (det != 0.0) & (t[i] > ray.t_min) & (t[i] < ray.t_max)) as u32;
+                let abc = [
+                    [p0x[i] - ox, p0y[i] - oy, p0z[i] - oz],
+                    [p1x[i] - ox, p1y[i] - oy, p1z[i] - oz],
+                    [p2x[i] - ox, p2y[i] - oy, p2z[i] - oz],
+                ];
+                let h = intersect_lane(s.sx, s.sy, s.sz, &abc, ray.t_min, ray.t_max);
+                (t[i], bu[i], bv[i]) = (h.t, h.u, h.v);
+                ok[i] = h.hit as u32;
+                redo[i] = h.exact as u32;
             }
             if redo.iter().chain(ok.iter()).fold(0, |a, &m| a | m) == 0 {
                 continue;

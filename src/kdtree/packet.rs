@@ -37,8 +37,9 @@
 //!   visits, its best hit at each node is the single ray's;
 //! - the triangle test is the watertight test of
 //!   [`intersect_triangle`] on all lanes at once (the lanes share its axis
-//!   permutation); a lane whose 2D edge functions come out exactly zero is
-//!   redone by the scalar test, which then decides in `f64`.
+//!   permutation, and the same lane arithmetic, `intersect_lane`); a lane
+//!   that the `f32` test cannot decide is redone by the scalar test, which
+//!   then decides in `f64`.
 //!
 //! # Divergent lanes
 //!
@@ -82,7 +83,7 @@ use std::mem::MaybeUninit;
 use glam::Vec3;
 
 use super::{KdTree, Node, MAX_DEPTH};
-use crate::geometry::{intersect_triangle, Hit, Ray, RayShear};
+use crate::geometry::{intersect_lane, intersect_triangle, Hit, Ray, RayShear};
 
 /// Rays in a packet: a 4x4 block.
 pub const PACKET_LANES: usize = 16;
@@ -768,7 +769,7 @@ impl KdTree {
                 }
             }
         }
-        // Edge functions exactly zero: the scalar test decides in f64.
+        // Lanes the f32 test cannot decide: the scalar test decides in f64.
         for_each_lane(m & lanes.exact, |i| {
             let ray = &p.rays[i];
             let [a, b, c] = self.triangles[prim as usize];
@@ -820,7 +821,7 @@ struct TriangleLanes {
     v: Lanes,
     /// Lanes with a hit in `(t_min, t_max)` decided in `f32`.
     hit: u32,
-    /// Lanes with an edge function exactly zero: to redo in scalar code
+    /// Lanes the `f32` test cannot decide: to redo in scalar code
     /// (`hit` is clear for them).
     exact: u32,
 }
@@ -978,32 +979,21 @@ impl Packet<'_> {
         let mut hit = [false; N];
         let mut exact = [false; N];
         for i in 0..N {
-            // Vertices relative to the origin, sheared and scaled.
-            let (az, bz, cz) = (p0z - oz[i], p1z - oz[i], p2z - oz[i]);
-            let ax = (p0x - ox[i]) - self.sx[i] * az;
-            let ay = (p0y - oy[i]) - self.sy[i] * az;
-            let bx = (p1x - ox[i]) - self.sx[i] * bz;
-            let by = (p1y - oy[i]) - self.sy[i] * bz;
-            let cx = (p2x - ox[i]) - self.sx[i] * cz;
-            let cy = (p2y - oy[i]) - self.sy[i] * cz;
-            // Scaled barycentrics.
-            let u = cx * by - cy * bx;
-            let v = ax * cy - ay * cx;
-            let w = bx * ay - by * ax;
-            // Bitwise `&` and `|`, not `&&` and `||`: no branch per lane.
-            exact[i] = (u == 0.0) | (v == 0.0) | (w == 0.0);
-            let outside = ((u < 0.0) | (v < 0.0) | (w < 0.0)) & ((u > 0.0) | (v > 0.0) | (w > 0.0));
-            let det = u + v + w;
-            let t_scaled = u * (self.sz[i] * az) + v * (self.sz[i] * bz) + w * (self.sz[i] * cz);
-            let rcp = 1.0 / det;
-            let t = t_scaled * rcp;
-            // `det == det`: not NaN.
-            #[allow(clippy::eq_op)]
-            let valid = (det != 0.0) & (det == det);
-            hit[i] = !exact[i] & !outside & valid & (t > self.t_min[i]) & (t < self.t_max[i]);
-            out.t[i] = t;
-            out.u[i] = v * rcp;
-            out.v[i] = w * rcp;
+            let abc = [
+                [p0x - ox[i], p0y - oy[i], p0z - oz[i]],
+                [p1x - ox[i], p1y - oy[i], p1z - oz[i]],
+                [p2x - ox[i], p2y - oy[i], p2z - oz[i]],
+            ];
+            let h = intersect_lane(
+                self.sx[i],
+                self.sy[i],
+                self.sz[i],
+                &abc,
+                self.t_min[i],
+                self.t_max[i],
+            );
+            (out.t[i], out.u[i], out.v[i]) = (h.t, h.u, h.v);
+            (hit[i], exact[i]) = (h.hit, h.exact);
         }
         out.hit = mask_where(|i| hit[i]);
         out.exact = mask_where(|i| exact[i]);
