@@ -213,6 +213,39 @@ fn hostile_scenes_packets_equal_single_rays() {
     }
 }
 
+#[test]
+fn packets_of_directions_of_extreme_size_equal_single_rays() {
+    // The directions the `traverse` fuzz target found hard (huge, denormal,
+    // or with components whose ratios underflow), as packets whose lanes
+    // agree in signs and main axis: 4x4 origins across the grid's lattice,
+    // a denormal before its first plane.
+    let mesh = generate::merged(&[&generate::cube(), &generate::axis_grid(4)]);
+    let tree = Builder::new(BuildConfig::default()).build(&mesh).unwrap();
+    let dirs = [
+        Vec3::new(f32::MAX, 1e-3, 2e-3),
+        Vec3::new(f32::MAX, f32::MAX, 1e-45),
+        Vec3::new(1e38, 6.71176e-40, 1.1865999e-30),
+        Vec3::new(9.999845e37, 2.938736e-39, 1e-20),
+        Vec3::new(1.0738807e-38, 6.71176e-40, 1e-45),
+        Vec3::new(1e-44, 1e-45, 3e-45),
+        Vec3::new(1.0, 1e-30, 1e-40),
+    ];
+    let mut packets = Vec::new();
+    for d in dirs {
+        for back in [0.0, 2.938736e-39, 1e-3] {
+            for sign in [1.0, -1.0] {
+                let rays: [Ray; PACKET_LANES] = std::array::from_fn(|l| {
+                    let (u, v) = ((l % 4) as f32 / 4.0, (l / 4) as f32 / 4.0);
+                    let start = if sign > 0.0 { -back } else { 1.0 + back };
+                    Ray::new(Vec3::new(start, u, v), d * Vec3::new(sign, 1.0, 1.0))
+                });
+                packets.push((rays, ALL_LANES));
+            }
+        }
+    }
+    assert_packets_equal_single("extreme directions", &tree, &packets);
+}
+
 // ---------------------------------------------------------------- rendering
 
 fn render(scene: &Scene, size: u32, settings: RenderSettings) -> Frame {

@@ -7,7 +7,10 @@ mod common;
 use common::*;
 use kdray::build::{BuildConfig, Builder};
 use kdray::generate;
-use kdray::{Mesh, Ray, Vec3};
+use kdray::geometry::{intersect_triangle, RayShear};
+use kdray::kdtree::packet::{ALL_LANES, PACKET_LANES};
+use kdray::kdtree::Node;
+use kdray::{Hit, Mesh, NodeTree, Ray, Vec3};
 
 fn builders() -> [Builder; 2] {
     let mut parallel = BuildConfig::default().with_threads(3);
@@ -167,6 +170,131 @@ fn ray_one_ulp_out_of_a_triangles_plane() {
         Ray::with_interval(origin, dir, f32::NEG_INFINITY, f32::INFINITY),
     ];
     check("the fuzzer's triangle", &one, &rays);
+}
+
+/// Rays into the unit cube through the lattice lines and planes of
+/// `generate::axis_grid(4)` (where a kd-tree splits), starting on a face or
+/// a denormal or two before it, whose main component is `big` and whose
+/// others are from `small`: the directions of extreme size that the
+/// `traverse` fuzz target found.
+fn extreme_rays(big: &[f32], small: &[f32]) -> Vec<Ray> {
+    let grid = [0.0, 0.25, 0.5, 1.0];
+    let before = [0.0, 2.938736e-39, 1.4430272e-38, 1e-3];
+    let mut rays = Vec::new();
+    for axis in 0..3 {
+        let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
+        for (k, (&u, &v)) in grid
+            .iter()
+            .flat_map(|u| grid.iter().map(move |v| (u, v)))
+            .enumerate()
+        {
+            for &back in &before {
+                let mut origin = Vec3::ZERO;
+                (origin[axis], origin[a], origin[b]) = (-back, u, v);
+                for (j, &main) in big.iter().enumerate() {
+                    // Two of the small components per ray, in turn.
+                    let (da, db) = (
+                        small[(j + k) % small.len()],
+                        small[(2 * j + k + 1) % small.len()],
+                    );
+                    let mut dir = Vec3::ZERO;
+                    (dir[axis], dir[a], dir[b]) = (main, da, db);
+                    rays.push(Ray::new(origin, dir));
+                }
+            }
+        }
+    }
+    rays
+}
+
+#[test]
+fn directions_of_extreme_size() {
+    // Found by the `traverse` fuzz target: a direction like (-3e-39, 1e38,
+    // -1e-30), whose shear d[k] / d[kz] underflowed (the triangle test traced
+    // an axis-aligned ray, traversal the real one); f32::MAX along an axis,
+    // hits at denormal t off by more than traversal's widening; and (0,
+    // 7e-40, 1e-38), whose infinite reciprocal made plane crossings
+    // infinite or NaN. Every query now traces the ray's canonical form.
+    let mesh = generate::merged(&[&generate::cube(), &generate::axis_grid(4)]);
+    let big = [
+        f32::MAX,
+        -f32::MAX,
+        1e38,
+        9.999845e37,
+        3e30,
+        1.0,
+        1e-30,
+        1.0738807e-38,
+        1e-44,
+    ];
+    let small = [
+        0.0,
+        -0.0,
+        1e-45,
+        -2.938736e-39,
+        6.71176e-40,
+        -1.1865999e-30,
+        1e-20,
+        -7e-3,
+    ];
+    check("extreme directions", &mesh, &extreme_rays(&big, &small));
+}
+
+#[test]
+fn ties_in_denormal_t_go_to_the_smaller_index() {
+    // Direction f32::MAX: canonical parameters are about 2^127 times the
+    // ray's. Two squares 2^-23 apart along the ray, 2^-10 from its origin,
+    // are hit at canonical parameters 2^-24 apart but at one denormal t,
+    // 2^-138 (the spacing there is 2^-149). The far square has the smaller
+    // index, so its hit is the closest.
+    let s = 2f32.powi(-10);
+    let (near, far) = (s, s + 2f32.powi(-23));
+    let square = |x: f32| {
+        let p = [(0.0, 0.0), (s, 0.0), (s, s), (0.0, s)].map(|(y, z)| Vec3::new(x, y, z));
+        [[p[0], p[1], p[2]], [p[0], p[2], p[3]]]
+    };
+    let triangles: Vec<[Vec3; 3]> = [far, near].into_iter().flat_map(square).collect();
+    let positions: Vec<Vec3> = triangles.iter().flatten().copied().collect();
+    let indices = (0..4).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+    let mesh = Mesh::new(positions, indices).unwrap();
+    let ray = Ray::new(
+        Vec3::new(0.0, 0.3 * s, 0.6 * s),
+        Vec3::new(f32::MAX, 0.0, 0.0),
+    );
+    // The ray passes the second triangle of each square: 1 (far), 3 (near).
+    let hit = kdray::kdtree::BruteForce::new(&mesh)
+        .intersect(&ray)
+        .unwrap();
+    assert_eq!((hit.prim, hit.t), (1, 2f32.powi(-138)), "{hit:?}");
+    let tree = Builder::new(BuildConfig::default().with_threads(1))
+        .build(&mesh)
+        .unwrap();
+    assert_eq!(tree.intersect(&ray), Some(hit));
+    let packet = tree.intersect_packet(&[ray; PACKET_LANES], ALL_LANES);
+    assert!(packet.hits.iter().all(|&h| h == Some(hit)), "{packet:?}");
+
+    // A tree that splits between the squares: the near cell's hit (3) is
+    // found first, and the far cell, entered beyond it in canonical
+    // parameters, must still be visited for the tie.
+    let nodes = vec![
+        Node::inner(0, near + 2f32.powi(-24), 2),
+        Node::leaf(0, 2),
+        Node::leaf(2, 2),
+    ];
+    let split = NodeTree::from_parts(nodes, vec![2, 3, 0, 1], mesh.bounds(), 4);
+    split.validate_with(4, |i| mesh.triangle_bounds(i)).unwrap();
+    let c = ray.canonical().unwrap();
+    let shear = RayShear::new(&c.ray);
+    let got = split.intersect_with(&ray, |prim| {
+        let [a, b, v] = mesh.triangle(prim as usize);
+        intersect_triangle(&shear, a, b, v, c.ray.t_min, c.ray.t_max).map(|h| Hit {
+            t: c.original_t(h.t),
+            prim,
+            u: h.u,
+            v: h.v,
+        })
+    });
+    assert_eq!(got, Some(hit));
 }
 
 #[test]

@@ -151,17 +151,6 @@ fn check_tree(what: &str, mesh: &Mesh, tree: &KdTree, reference: &BruteForce, ra
         let want = reference.intersect(ray);
         let got = tree.intersect(ray);
         let occluded = tree.occluded(ray);
-        if (hit_key(got) != hit_key(want) || occluded != want.is_some())
-            && (shear_underflows(ray)
-                || ray
-                    .dir
-                    .to_array()
-                    .iter()
-                    .any(|&d| d != 0.0 && d.recip().is_infinite())
-                || [want, got].iter().flatten().any(|h| h.t < DENORMAL_T))
-        {
-            continue;
-        }
         assert_eq!(
             hit_key(got),
             hit_key(want),
@@ -190,42 +179,6 @@ fn check_tree(what: &str, mesh: &Mesh, tree: &KdTree, reference: &BruteForce, ra
             );
         }
     }
-}
-
-// A direction component below 2^-128 in size has an infinite reciprocal:
-// traversal's plane crossings are then infinite or NaN and a tree misses
-// real hits (a ray of direction (0, 7e-40, 1e-38) starting 1e-38 below a
-// face). A known bug of traversal (reproducer in
-// `fuzz/known-crashes/traverse/`); the checks skip such rays when they
-// disagree.
-
-/// Hits nearer than this (in units of the ray's direction) come from
-/// denormal arithmetic: the triangle test's `t` is then off by more than
-/// traversal's relative widening of plane crossings (`1e-5`), so a tree can
-/// drop a cell that holds a tie or a nearer hit (a ray of direction
-/// `f32::MAX` along a split plane, `t` about `1e-39`). A known bug of the
-/// traversal tolerance (reproducer in `fuzz/known-crashes/traverse/`); the
-/// checks skip rays whose disagreement it explains.
-const DENORMAL_T: f32 = 1e-30;
-
-/// True when a direction component is not zero but the watertight test's
-/// shear of it (`d[k] / d[kz]`, `kz` the largest component) underflows to
-/// zero: the triangle test then traces an axis-aligned ray while traversal
-/// follows the real one, which may lie a denormal away on the other side of
-/// a split plane (a ray along a cube's edge hits the far corner in brute
-/// force and misses in the tree). A known bug of `RayShear` (reproducer in
-/// `fuzz/known-crashes/traverse/`); the checks skip rays whose disagreement
-/// it explains.
-fn shear_underflows(ray: &Ray) -> bool {
-    let a = ray.dir.abs();
-    let kz = if a.x >= a.y && a.x >= a.z {
-        0
-    } else if a.y >= a.z {
-        1
-    } else {
-        2
-    };
-    (0..3).any(|k| k != kz && ray.dir[k] != 0.0 && ray.dir[k] / ray.dir[kz] == 0.0)
 }
 
 /// Rays through the vertices, edge midpoints and centroids of up to

@@ -8,6 +8,6 @@ mod triangle;
 
 pub use aabb::Aabb;
 pub use mesh::{Mesh, MAX_TRIANGLES};
-pub use ray::{Hit, Ray};
+pub use ray::{CanonicalRay, Hit, Ray};
 pub(crate) use triangle::intersect_lane;
 pub use triangle::{intersect_triangle, RayShear, TriangleHit};

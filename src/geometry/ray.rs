@@ -4,6 +4,26 @@ use glam::Vec3;
 
 /// A ray `origin + t * dir` for `t` in the open interval `(t_min, t_max)`.
 /// `dir` need not be normalised; `t` is measured in units of `dir`.
+///
+/// # The ray traced
+///
+/// Every query (trees, packets, brute force, and so the renderer) traces
+/// the ray's [canonical form](Ray::canonical), not the ray itself: the
+/// direction scaled by a power of two so that its largest component is in
+/// `[1, 2)`, with components then below `2^-60` (below `2^-60` to `2^-59`
+/// of the largest) set to zero.
+/// Scaling by a power of two is exact, so this is the same line; the zeroed
+/// components move the point at `t` by less than `2^-60` of the distance
+/// travelled, far below the rounding of an `f32` point. It keeps the
+/// arithmetic in range whatever the direction's size: no reciprocal of a
+/// component is infinite, no shear ratio underflows, and hit distances are
+/// computed near 1 instead of among denormals or near `f32::MAX`.
+///
+/// A hit's `t` is the canonical parameter converted back (times the power
+/// of two, rounded once: exact unless the result is below `f32`'s normal
+/// range), and a hit counts when that converted `t` lies strictly inside
+/// `(t_min, t_max)`. The closest hit is the one with the smallest converted
+/// `t`, ties going to the smaller primitive index ([`Hit::is_before`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ray {
     /// Where the ray starts.
@@ -56,6 +76,22 @@ impl Ray {
             && !self.t_max.is_nan()
             && self.t_min < self.t_max
     }
+
+    /// The ray that every query traces for this one (see [the ray
+    /// traced](Ray#the-ray-traced)), or `None` when it is not traceable.
+    ///
+    /// ```
+    /// use kdray::{Ray, Vec3};
+    /// let ray = Ray::new(Vec3::ZERO, Vec3::new(1e-39, 3e30, -8.0));
+    /// let c = ray.canonical().unwrap();
+    /// // 3e30 scaled into [1, 2); the other components are below 2^-60 of it.
+    /// assert_eq!(c.ray.dir, Vec3::new(0.0, 3e30 / 2f32.powi(101), -0.0));
+    /// assert_eq!(c.original_t(1.0), 2f32.powi(-101));
+    /// ```
+    #[inline]
+    pub fn canonical(&self) -> Option<CanonicalRay> {
+        CanonicalRay::new(self)
+    }
 }
 
 /// The closest hit of a ray: parameter `t`, triangle index `prim` in the
@@ -80,5 +116,254 @@ impl Hit {
     #[inline]
     pub fn is_before(&self, other: &Hit) -> bool {
         self.t < other.t || (self.t == other.t && self.prim < other.prim)
+    }
+}
+
+/// A ray in the form every query traces it (see [the ray
+/// traced](Ray#the-ray-traced)), with the conversion of its parameter back
+/// to the original ray's.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CanonicalRay {
+    /// The ray traced: the original origin; the direction times `2^-e`,
+    /// `2^e` the power of two at or below its largest component, so that
+    /// component is in `[1, 2)`, with components below `2^-60` then set to
+    /// zero (keeping their sign); and as interval the canonical parameters
+    /// `t'` whose original value is inside the original interval
+    /// (`t_min < t' < t_max` exactly when the original
+    /// `t_min < original_t(t') < t_max`).
+    pub ray: Ray,
+    /// `2^-e`, exact in `f64`: the point at canonical parameter `t'` is the
+    /// original ray's point at `t' * 2^-e`.
+    to_original: f64,
+}
+
+/// Direction components below this, after scaling the largest into
+/// `[1, 2)`, are set to zero: `2^-60`.
+const FLUSH_BELOW: f64 = 1.0 / (1u64 << 60) as f64;
+
+impl CanonicalRay {
+    /// A canonical ray for slots that hold no ray (the lanes of a packet
+    /// that are not traced).
+    pub(crate) const PLACEHOLDER: CanonicalRay = CanonicalRay {
+        ray: Ray {
+            origin: Vec3::ZERO,
+            dir: Vec3::X,
+            t_min: 0.0,
+            t_max: f32::INFINITY,
+        },
+        to_original: 1.0,
+    };
+
+    /// The canonical form of `ray`, or `None` when it is not traceable.
+    #[inline]
+    pub fn new(ray: &Ray) -> Option<CanonicalRay> {
+        if !ray.is_traceable() {
+            return None;
+        }
+        let d = ray.dir.abs();
+        let largest = f64::from(d.x.max(d.y).max(d.z));
+        // The exponent of the largest component (a normal f64, even when
+        // the f32 is denormal): 2^e <= largest < 2^(e + 1).
+        let e = ((largest.to_bits() >> 52) & 0x7ff) as i32 - 1023;
+        let to_original = pow2(-e);
+        // Exact for the components kept: their bits times a power of two,
+        // in the normal range.
+        let scale = |x: f32| {
+            let y = f64::from(x) * to_original;
+            if y.abs() < FLUSH_BELOW {
+                0.0f32.copysign(x)
+            } else {
+                y as f32
+            }
+        };
+        let mut c = CanonicalRay {
+            ray: Ray {
+                origin: ray.origin,
+                dir: Vec3::new(scale(ray.dir.x), scale(ray.dir.y), scale(ray.dir.z)),
+                t_min: ray.t_min,
+                t_max: ray.t_max,
+            },
+            to_original,
+        };
+        c.ray.t_min = c.last_at_most(ray.t_min);
+        // Rounding to nearest (ties to even) is symmetric, so the smallest
+        // canonical parameter whose original value is at least `t_max` is
+        // `-last_at_most(-t_max)`.
+        c.ray.t_max = -c.last_at_most(-ray.t_max);
+        Some(c)
+    }
+
+    /// A canonical parameter as the original ray's: times `2^-e`, rounded
+    /// once (exact unless the result is below the normal range).
+    #[inline]
+    pub fn original_t(&self, t: f32) -> f32 {
+        (f64::from(t) * self.to_original) as f32
+    }
+
+    /// The largest canonical parameter whose original value is at most `t`
+    /// (`t` not NaN). A subtree whose canonical interval starts beyond it
+    /// holds no hit at or before `t`, so traversal may skip it; wherever the
+    /// conversion is exact it is the canonical parameter of `t` itself.
+    #[inline]
+    pub fn last_at_most(&self, t: f32) -> f32 {
+        if self.to_original == 1.0 || t == f32::INFINITY {
+            return t;
+        }
+        // Original values below the midpoint of `t` and the next value up
+        // round to at most `t`; with -inf and +inf counted as -2^128 and
+        // 2^128 (the midpoint of f32::MAX and 2^128 rounds to infinity).
+        let wide = |x: f32| {
+            if x.is_infinite() {
+                2f64.powi(128).copysign(f64::from(x))
+            } else {
+                f64::from(x)
+            }
+        };
+        let mid = (wide(t) + wide(t.next_up())) * 0.5;
+        // The largest f32 at or below the midpoint's canonical parameter
+        // (exact in f64); one step down more when the midpoint itself rounds
+        // up (ties to even).
+        let y = mid / self.to_original;
+        let mut x = y as f32;
+        if f64::from(x) > y {
+            x = x.next_down();
+        }
+        if self.original_t(x) > t {
+            x = x.next_down();
+        }
+        debug_assert!(
+            self.original_t(x) <= t && self.original_t(x.next_up()) > t,
+            "last_at_most({t}) = {x} for the factor {}",
+            self.to_original
+        );
+        x
+    }
+}
+
+/// `2^e`, exactly, for `e` in the normal range of `f64`.
+#[inline]
+fn pow2(e: i32) -> f64 {
+    f64::from_bits(((1023 + e) as u64) << 52)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Directions from denormal to `f32::MAX`, and parameters of every kind
+    /// around them: zero, denormals, normals, the largest, infinities.
+    fn directions() -> Vec<Vec3> {
+        let sizes = [
+            1e-45,
+            3e-42,
+            1.0738807e-38,
+            1e-30,
+            0.7,
+            1.0,
+            3.0,
+            1e30,
+            1e38,
+            f32::MAX,
+        ];
+        let mut dirs: Vec<Vec3> = sizes.iter().map(|&s| Vec3::new(s, -s * 0.3, 0.0)).collect();
+        dirs.push(Vec3::new(-2.938736e-39, 9.999845e37, -1.1865999e-30));
+        dirs.push(Vec3::new(0.0, 6.71176e-40, 1.0738807e-38));
+        dirs
+    }
+
+    fn parameters() -> Vec<f32> {
+        let mut ts = vec![
+            0.0,
+            -0.0,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::MAX,
+            -f32::MAX,
+        ];
+        for bits in [
+            1u32,
+            2,
+            3,
+            0x7f_ffff,
+            0x80_0000,
+            0x80_0001,
+            0x3f80_0000,
+            0x7f7f_fffe,
+        ] {
+            let t = f32::from_bits(bits);
+            ts.extend([t, -t]);
+        }
+        let mut x = 0x2545_f491u32;
+        for _ in 0..200 {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            let t = f32::from_bits(x);
+            if !t.is_nan() {
+                ts.push(t);
+            }
+        }
+        ts
+    }
+
+    #[test]
+    fn direction_is_scaled_exactly_and_small_components_flushed() {
+        for d in directions() {
+            let c = Ray::new(Vec3::ZERO, d).canonical().unwrap();
+            let (cd, largest) = (c.ray.dir, c.ray.dir.abs().max_element());
+            assert!((1.0..2.0).contains(&largest), "{d} -> {cd}");
+            for k in 0..3 {
+                // The direction and the parameter scale inversely.
+                let back = f64::from(cd[k]) / c.to_original;
+                let flushed =
+                    cd[k] == 0.0 && f64::from(d[k].abs()) * c.to_original < 2f64.powi(-60);
+                assert!(back == f64::from(d[k]) || flushed, "{d} -> {cd}");
+                assert!(cd[k] == 0.0 || cd[k].abs() >= 2f32.powi(-60), "{d} -> {cd}");
+                assert_eq!(cd[k].is_sign_negative(), d[k].is_sign_negative());
+            }
+        }
+    }
+
+    #[test]
+    fn last_at_most_is_the_last_parameter_converting_to_at_most_t() {
+        for d in directions() {
+            let c = Ray::new(Vec3::ZERO, d).canonical().unwrap();
+            for t in parameters() {
+                let x = c.last_at_most(t);
+                assert!(c.original_t(x) <= t, "{d}: last_at_most({t}) = {x}");
+                if x < f32::INFINITY {
+                    assert!(
+                        c.original_t(x.next_up()) > t,
+                        "{d}: last_at_most({t}) = {x}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn canonical_interval_holds_what_converts_into_the_interval() {
+        let ts = parameters();
+        for d in directions() {
+            for (&t_min, &t_max) in ts.iter().zip(ts.iter().rev()) {
+                let ray = Ray::with_interval(Vec3::ZERO, d, t_min, t_max);
+                let Some(c) = ray.canonical() else {
+                    assert!(!ray.is_traceable());
+                    continue;
+                };
+                let (lo, hi) = (c.ray.t_min, c.ray.t_max);
+                let mut probes = vec![lo, lo.next_up(), hi, hi.next_down()];
+                probes.extend(ts.iter().copied());
+                for t in probes.into_iter().filter(|t| !t.is_nan()) {
+                    let inside = t > lo && t < hi;
+                    let original = c.original_t(t);
+                    assert_eq!(
+                        inside,
+                        original > t_min && original < t_max,
+                        "{d}, ({t_min}, {t_max}) -> ({lo}, {hi}): {t} converts to {original}"
+                    );
+                }
+            }
+        }
     }
 }

@@ -9,7 +9,8 @@
 
 use glam::Vec3;
 
-use crate::geometry::{intersect_lane, intersect_triangle, Hit, Mesh, Ray, RayShear};
+use super::original_hit;
+use crate::geometry::{intersect_lane, intersect_triangle, Hit, Mesh, Ray, RayShear, TriangleHit};
 
 const LANES: usize = 8;
 
@@ -84,9 +85,11 @@ impl BruteForce {
 
     /// Call `f` on every hit in index order until it returns true.
     fn for_each_hit(&self, ray: &Ray, mut f: impl FnMut(Hit) -> bool) -> bool {
-        if !ray.is_traceable() {
+        // The ray traced is the canonical one, as in the trees.
+        let Some(c) = ray.canonical() else {
             return false;
-        }
+        };
+        let ray = &c.ray;
         let s = RayShear::new(ray);
         let (kx, ky, kz) = (s.kx, s.ky, s.kz);
         let (ox, oy, oz) = (s.origin[kx], s.origin[ky], s.origin[kz]);
@@ -119,22 +122,17 @@ impl BruteForce {
                 let prim = (bi * LANES + i) as u32;
                 let hit = if redo[i] != 0 {
                     let [p0, p1, p2] = self.triangles[prim as usize];
-                    intersect_triangle(&s, p0, p1, p2, ray.t_min, ray.t_max).map(|h| Hit {
-                        t: h.t,
-                        prim,
-                        u: h.u,
-                        v: h.v,
-                    })
+                    intersect_triangle(&s, p0, p1, p2, ray.t_min, ray.t_max)
                 } else if ok[i] != 0 {
-                    Some(Hit {
+                    Some(TriangleHit {
                         t: t[i],
-                        prim,
                         u: bu[i],
                         v: bv[i],
                     })
                 } else {
                     None
                 };
+                let hit = hit.map(|h| original_hit(&c, prim, h));
                 if let Some(h) = hit {
                     if f(h) {
                         return true;

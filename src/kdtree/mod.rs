@@ -30,7 +30,9 @@ pub use traverse::MAX_DEPTH;
 
 use glam::Vec3;
 
-use crate::geometry::{intersect_triangle, Aabb, Hit, Mesh, Ray, RayShear};
+use crate::geometry::{
+    intersect_triangle, Aabb, CanonicalRay, Hit, Mesh, Ray, RayShear, TriangleHit,
+};
 use crate::Error;
 
 /// The primitive-independent part of a kd-tree: nodes in depth-first
@@ -139,33 +141,28 @@ impl KdTree {
 
     /// The closest hit in `(ray.t_min, ray.t_max)`: the same triangle and
     /// distance as a loop over all triangles (ties to the smaller index).
+    /// The ray traced is its canonical form ([`Ray::canonical`]).
     #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        if !ray.is_traceable() {
-            return None;
-        }
-        let shear = RayShear::new(ray);
-        self.topo.intersect_with(ray, |prim| {
-            let [a, b, c] = self.triangles[prim as usize];
-            intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max).map(|h| Hit {
-                t: h.t,
-                prim,
-                u: h.u,
-                v: h.v,
-            })
+        let c = ray.canonical()?;
+        let shear = RayShear::new(&c.ray);
+        self.topo.intersect_canonical(&c, |prim| {
+            let [a, b, v] = self.triangles[prim as usize];
+            intersect_triangle(&shear, a, b, v, c.ray.t_min, c.ray.t_max)
+                .map(|h| original_hit(&c, prim, h))
         })
     }
 
     /// True when any triangle is hit in `(ray.t_min, ray.t_max)`.
     #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
-        if !ray.is_traceable() {
+        let Some(c) = ray.canonical() else {
             return false;
-        }
-        let shear = RayShear::new(ray);
-        self.topo.occluded_with(ray, |prim| {
-            let [a, b, c] = self.triangles[prim as usize];
-            intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max).is_some()
+        };
+        let shear = RayShear::new(&c.ray);
+        self.topo.occluded_canonical(&c, |prim| {
+            let [a, b, v] = self.triangles[prim as usize];
+            intersect_triangle(&shear, a, b, v, c.ray.t_min, c.ray.t_max).is_some()
         })
     }
 
@@ -195,6 +192,17 @@ impl KdTree {
     }
 }
 
+/// A triangle's hit of a canonical ray as a hit of the original ray.
+#[inline]
+pub(crate) fn original_hit(ray: &CanonicalRay, prim: u32, h: TriangleHit) -> Hit {
+    Hit {
+        t: ray.original_t(h.t),
+        prim,
+        u: h.u,
+        v: h.v,
+    }
+}
+
 /// Closest hit over all triangles of a mesh by a plain loop: the reference
 /// every tree is held to (same triangle test, same tie rule).
 pub fn brute_force_intersect(mesh: &Mesh, ray: &Ray) -> Option<Hit> {
@@ -203,12 +211,13 @@ pub fn brute_force_intersect(mesh: &Mesh, ray: &Ray) -> Option<Hit> {
 
 /// Any hit over all triangles of a mesh by a plain loop.
 pub fn brute_force_occluded(mesh: &Mesh, ray: &Ray) -> bool {
-    if !ray.is_traceable() {
+    let Some(c) = ray.canonical() else {
         return false;
-    }
-    let shear = RayShear::new(ray);
-    mesh_triangles(mesh)
-        .any(|(_, [a, b, c])| intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max).is_some())
+    };
+    let shear = RayShear::new(&c.ray);
+    mesh_triangles(mesh).any(|(_, [a, b, v])| {
+        intersect_triangle(&shear, a, b, v, c.ray.t_min, c.ray.t_max).is_some()
+    })
 }
 
 fn mesh_triangles(mesh: &Mesh) -> impl Iterator<Item = (u32, [Vec3; 3])> + '_ {
@@ -220,19 +229,12 @@ pub fn brute_force_intersect_triangles(
     triangles: impl Iterator<Item = (u32, [Vec3; 3])>,
     ray: &Ray,
 ) -> Option<Hit> {
-    if !ray.is_traceable() {
-        return None;
-    }
-    let shear = RayShear::new(ray);
+    let c = ray.canonical()?;
+    let shear = RayShear::new(&c.ray);
     let mut best: Option<Hit> = None;
-    for (prim, [a, b, c]) in triangles {
-        if let Some(h) = intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max) {
-            let h = Hit {
-                t: h.t,
-                prim,
-                u: h.u,
-                v: h.v,
-            };
+    for (prim, [a, b, v]) in triangles {
+        if let Some(h) = intersect_triangle(&shear, a, b, v, c.ray.t_min, c.ray.t_max) {
+            let h = original_hit(&c, prim, h);
             if best.is_none_or(|b| h.is_before(&b)) {
                 best = Some(h);
             }

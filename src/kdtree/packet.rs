@@ -24,6 +24,8 @@
 //! `v`), and [`KdTree::occluded_packet`] what [`KdTree::occluded`] returns.
 //! That holds because each lane does the single-ray traversal's arithmetic
 //! on the same values in the same order:
+//! - each lane traces its ray's canonical form (`Ray::canonical`), as the
+//!   single ray does, and converts hits back with the same function;
 //! - the root interval, the crossing tolerance and every plane crossing are
 //!   computed with the same operations; child intervals are narrowed by a
 //!   select that differs from `f32::min`/`max` only in the sign of a zero,
@@ -32,9 +34,10 @@
 //! - a lane visits a child exactly when the single ray would, and in the
 //!   same front-to-back order: the packet's lanes share the sign of every
 //!   direction component, so "near" is the same child for all of them;
-//! - a lane is culled at a node when its `t0` exceeds its own best hit, the
-//!   single ray's rule, and since a lane only tests triangles in the cells it
-//!   visits, its best hit at each node is the single ray's;
+//! - a lane is culled at a node when its `t0` exceeds the cull bound of its
+//!   own best hit (`CanonicalRay::last_at_most`), the single ray's rule, and
+//!   since a lane only tests triangles in the cells it visits, its best hit
+//!   at each node is the single ray's;
 //! - the triangle test is the watertight test of
 //!   [`intersect_triangle`] on all lanes at once (the lanes share its axis
 //!   permutation, and the same lane arithmetic, `intersect_lane`); a lane
@@ -82,8 +85,12 @@ use std::mem::MaybeUninit;
 
 use glam::Vec3;
 
+use super::original_hit;
+use super::traverse::crossing_tolerance;
 use super::{KdTree, Node, MAX_DEPTH};
-use crate::geometry::{intersect_lane, intersect_triangle, Hit, Ray, RayShear};
+use crate::geometry::{
+    intersect_lane, intersect_triangle, CanonicalRay, Hit, Ray, RayShear, TriangleHit,
+};
 
 /// Rays in a packet: a 4x4 block.
 pub const PACKET_LANES: usize = 16;
@@ -102,10 +109,6 @@ pub const MIN_PACKET_LANES: u32 = 4;
 /// single-ray traversal of that subtree: a 16-wide step for one lane costs
 /// more than a scalar one (measured: with two lanes it is a wash).
 pub const DIVERGED_LANES: u32 = 1;
-
-/// The relative widening of plane crossings: must be the single-ray
-/// traversal's (`traverse.rs`), or the lanes would visit other cells.
-const TOL_REL: f32 = 1e-5;
 
 const N: usize = PACKET_LANES;
 
@@ -173,7 +176,7 @@ pub struct PacketOcclusion {
 /// The lanes of a packet that traverse together, prepared: everything the
 /// inner loops read, as lanes (32-byte aligned, for whole-vector loads).
 #[repr(C, align(32))]
-struct Packet<'a> {
+struct Packet {
     /// Root interval of each lane.
     t0: Lanes,
     t1: Lanes,
@@ -190,7 +193,9 @@ struct Packet<'a> {
     sx: Lanes,
     sy: Lanes,
     sz: Lanes,
-    rays: &'a [Ray; N],
+    /// Each lane's ray as traced (`Ray::canonical`); a placeholder for
+    /// lanes that are not traceable.
+    rays: [CanonicalRay; N],
     /// The lanes in the packet with a non-empty root interval.
     mask: u32,
     /// The shared axis permutation of the watertight test.
@@ -246,13 +251,36 @@ impl Stack {
     }
 }
 
-/// The best hit of every lane so far (`prim == u32::MAX`: none yet).
+/// The best hit of every lane so far (`prim == u32::MAX`: none yet), `t`
+/// in the original ray's units, and the canonical parameter beyond which
+/// nothing beats it (`CanonicalRay::last_at_most`), which culls lanes.
 #[repr(C, align(32))]
 struct Best {
     t: Lanes,
+    cull: Lanes,
     prim: [u32; N],
     u: Lanes,
     v: Lanes,
+}
+
+impl Best {
+    /// Keeps triangle `prim`'s hit `h` of lane `i` (canonical units) when it
+    /// comes before the lane's best, as `Hit::is_before` orders them.
+    #[inline(always)]
+    fn keep_closer(&mut self, p: &Packet, i: usize, prim: u32, h: TriangleHit) {
+        let ray = &p.rays[i];
+        let h = original_hit(ray, prim, h);
+        let current = Hit {
+            t: self.t[i],
+            prim: self.prim[i],
+            u: self.u[i],
+            v: self.v[i],
+        };
+        if self.prim[i] == u32::MAX || h.is_before(&current) {
+            (self.t[i], self.prim[i], self.u[i], self.v[i]) = (h.t, prim, h.u, h.v);
+            self.cull[i] = ray.last_at_most(h.t);
+        }
+    }
 }
 
 /// The bit mask of the lanes where `f(lane)` holds.
@@ -409,43 +437,38 @@ impl KdTree {
     /// lanes to trace singly. Untraceable rays, and packet lanes that miss
     /// the scene box, are in neither: they miss, as single rays would.
     #[inline(always)]
-    fn split_packet<'a>(
-        &self,
-        rays: &'a [Ray; N],
-        mask: LaneMask,
-    ) -> (Option<Packet<'a>>, LaneMask) {
+    fn split_packet(&self, rays: &[Ray; N], mask: LaneMask) -> (Option<Packet>, LaneMask) {
         if self.topo.prim_count == 0 {
             return (None, 0);
         }
-        // The rays as lanes.
+        // Each lane's ray as single rays trace it (`Ray::canonical`; `None`
+        // for untraceable rays), then as lanes.
+        let mut canonical = [CanonicalRay::PLACEHOLDER; N];
+        let mut traceable = 0u32;
+        for_each_lane(mask as u32, |i| {
+            if let Some(c) = rays[i].canonical() {
+                canonical[i] = c;
+                traceable |= 1 << i;
+            }
+        });
         let mut org = [[0.0f32; N]; 3];
         let mut dir = [[0.0f32; N]; 3];
         let mut t_min = [0.0f32; N];
         let mut t_max = [0.0f32; N];
-        for (i, ray) in rays.iter().enumerate() {
+        for (i, c) in canonical.iter().enumerate() {
             for a in 0..3 {
-                org[a][i] = ray.origin[a];
-                dir[a][i] = ray.dir[a];
+                org[a][i] = c.ray.origin[a];
+                dir[a][i] = c.ray.dir[a];
             }
-            t_min[i] = ray.t_min;
-            t_max[i] = ray.t_max;
+            t_min[i] = c.ray.t_min;
+            t_max[i] = c.ray.t_max;
         }
-        // `Ray::is_traceable`, and each lane's key: the sign pattern of its
-        // direction and the dominant axis of its shear (`RayShear::new`'s
-        // choice, ties included), or none when a component is zero.
-        let mut traceable = [false; N];
+        // Each lane's key: the sign pattern of its direction and the
+        // dominant axis of its shear (`RayShear::new`'s choice, ties
+        // included), or none when a component is zero.
         let mut key = [u32::MAX; N];
         for i in 0..N {
-            let finite = |x: f32| x.abs() < f32::INFINITY;
             let (x, y, z) = (dir[0][i], dir[1][i], dir[2][i]);
-            traceable[i] = finite(org[0][i])
-                & finite(org[1][i])
-                & finite(org[2][i])
-                & finite(x)
-                & finite(y)
-                & finite(z)
-                & !((x == 0.0) & (y == 0.0) & (z == 0.0))
-                & (t_min[i] < t_max[i]);
             let (ax, ay, az) = (x.abs(), y.abs(), z.abs());
             let kz = if (ax >= ay) & (ax >= az) {
                 0
@@ -458,7 +481,6 @@ impl KdTree {
             let nonzero = (x != 0.0) & (y != 0.0) & (z != 0.0);
             key[i] = if nonzero { signs | kz << 3 } else { u32::MAX };
         }
-        let traceable = mask as u32 & mask_where(|i| traceable[i]);
         // The most common key among the traceable lanes.
         let mut counts = [0u32; 24];
         for_each_lane(traceable, |i| {
@@ -476,7 +498,7 @@ impl KdTree {
         }
         let members = traceable & mask_where(|i| key[i] == best);
         let single = (traceable & !members) as LaneMask;
-        let packet = self.prepare_packet(rays, members, best, &org, &dir, &t_min, &t_max);
+        let packet = self.prepare_packet(canonical, members, best, &org, &dir, &t_min, &t_max);
         (Some(packet), single)
     }
 
@@ -485,16 +507,16 @@ impl KdTree {
     /// traverse.rs, `Aabb::ray_slabs`, `RayShear::new`).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn prepare_packet<'a>(
+    fn prepare_packet(
         &self,
-        rays: &'a [Ray; N],
+        rays: [CanonicalRay; N],
         members: u32,
         key: u32,
         org: &[Lanes; 3],
         dir: &[Lanes; 3],
         t_min: &Lanes,
         t_max: &Lanes,
-    ) -> Packet<'a> {
+    ) -> Packet {
         let kz = (key >> 3) as usize;
         let (mut kx, mut ky) = ((kz + 1) % 3, (kz + 2) % 3);
         // `RayShear::new` keeps the winding when z points backwards.
@@ -543,7 +565,7 @@ impl KdTree {
                 t1 = if infinite { t1 } else { t1.min(ta.max(tb)) };
             }
             // The crossing tolerance and the ray's own interval.
-            let tol = TOL_REL * t0.abs().max(t1.abs());
+            let tol = crossing_tolerance(t0, t1);
             let (t0, t1) = ((t0 - tol).max(t_min[i]), (t1 + tol).min(t_max[i]));
             hit_box[i] = !outside & (t0 <= t1);
             p.t0[i] = t0;
@@ -560,9 +582,10 @@ impl KdTree {
 
     /// Closest-hit traversal of a packet, writing the hits of its lanes.
     #[inline(always)]
-    fn intersect_lanes(&self, p: &Packet<'_>, hits: &mut [Option<Hit>; N]) {
+    fn intersect_lanes(&self, p: &Packet, hits: &mut [Option<Hit>; N]) {
         let mut best = Best {
             t: [f32::INFINITY; N],
+            cull: [f32::INFINITY; N],
             prim: [u32::MAX; N],
             u: [0.0; N],
             v: [0.0; N],
@@ -577,7 +600,7 @@ impl KdTree {
         };
         loop {
             // Cull the lanes whose interval starts beyond their best hit.
-            let m = cur.mask & mask_where(|i| cur.t0[i] <= best.t[i]);
+            let m = cur.mask & mask_where(|i| cur.t0[i] <= best.cull[i]);
             if m != 0 && m.count_ones() <= DIVERGED_LANES {
                 // Too few lanes left for the packet to pay: each goes on alone.
                 for_each_lane(m, |i| self.lane_closest(p, i, &cur, &mut best));
@@ -613,7 +636,7 @@ impl KdTree {
 
     /// Any-hit traversal of a packet: the mask of its occluded lanes.
     #[inline(always)]
-    fn occluded_lanes(&self, p: &Packet<'_>) -> u32 {
+    fn occluded_lanes(&self, p: &Packet) -> u32 {
         let nodes = &self.topo.nodes;
         let mut stack = Stack::new();
         let mut occluded = 0u32;
@@ -667,15 +690,15 @@ impl KdTree {
     /// visits the subtree's cells in the order and with the intervals the
     /// single ray would, so the answer stays the single ray's.
     #[inline(always)]
-    fn lane_closest(&self, p: &Packet<'_>, i: usize, from: &Entry, best: &mut Best) {
-        let ray = &p.rays[i];
+    fn lane_closest(&self, p: &Packet, i: usize, from: &Entry, best: &mut Best) {
+        let ray = &p.rays[i].ray;
         let shear = p.shear(i);
         let nodes = &self.topo.nodes;
         let mut stack = [(0u32, 0.0f32, 0.0f32); MAX_DEPTH + 1];
         let mut sp = 0;
         let (mut node, mut t0, mut t1) = (from.node, from.t0[i], from.t1[i]);
         loop {
-            if t0 <= best.t[i] {
+            if t0 <= best.cull[i] {
                 let n = nodes[node as usize];
                 if !n.is_leaf() {
                     if let Some(far) = p.lane_step(i, node, &n, &mut t0, &mut t1, &mut node) {
@@ -686,23 +709,8 @@ impl KdTree {
                 }
                 for &prim in self.topo.leaf_prims(&n) {
                     let [a, b, c] = self.triangles[prim as usize];
-                    let Some(h) = intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max) else {
-                        continue;
-                    };
-                    let h = Hit {
-                        t: h.t,
-                        prim,
-                        u: h.u,
-                        v: h.v,
-                    };
-                    let current = Hit {
-                        t: best.t[i],
-                        prim: best.prim[i],
-                        u: best.u[i],
-                        v: best.v[i],
-                    };
-                    if best.prim[i] == u32::MAX || h.is_before(&current) {
-                        (best.t[i], best.prim[i], best.u[i], best.v[i]) = (h.t, prim, h.u, h.v);
+                    if let Some(h) = intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max) {
+                        best.keep_closer(p, i, prim, h);
                     }
                 }
             }
@@ -717,8 +725,8 @@ impl KdTree {
     /// Any-hit traversal of the subtree of `from` by lane `i` alone (the
     /// single-ray `NodeTree::occluded_with` from that node).
     #[inline(always)]
-    fn lane_occluded(&self, p: &Packet<'_>, i: usize, from: &Entry) -> bool {
-        let ray = &p.rays[i];
+    fn lane_occluded(&self, p: &Packet, i: usize, from: &Entry) -> bool {
+        let ray = &p.rays[i].ray;
         let shear = p.shear(i);
         let nodes = &self.topo.nodes;
         let mut stack = [(0u32, 0.0f32, 0.0f32); MAX_DEPTH + 1];
@@ -751,61 +759,35 @@ impl KdTree {
     /// Tests triangle `prim` against the lanes of `m` and keeps each lane's
     /// nearest hit (ties to the smaller index, as `Hit::is_before`).
     #[inline(always)]
-    fn closest_in_triangle(&self, p: &Packet<'_>, prim: u32, m: u32, best: &mut Best) {
+    fn closest_in_triangle(&self, p: &Packet, prim: u32, m: u32, best: &mut Best) {
         let lanes = p.triangle_lanes(self.triangles[prim as usize]);
-        let hit = m & lanes.hit;
-        if hit != 0 {
-            let better = hit
-                & mask_where(|i| {
-                    (lanes.t[i] < best.t[i]) | ((lanes.t[i] == best.t[i]) & (prim < best.prim[i]))
-                });
-            if better != 0 {
-                for i in 0..N {
-                    let take = better & (1 << i) != 0;
-                    best.t[i] = if take { lanes.t[i] } else { best.t[i] };
-                    best.u[i] = if take { lanes.u[i] } else { best.u[i] };
-                    best.v[i] = if take { lanes.v[i] } else { best.v[i] };
-                    best.prim[i] = if take { prim } else { best.prim[i] };
-                }
-            }
-        }
+        for_each_lane(m & lanes.hit, |i| {
+            let h = TriangleHit {
+                t: lanes.t[i],
+                u: lanes.u[i],
+                v: lanes.v[i],
+            };
+            best.keep_closer(p, i, prim, h);
+        });
         // Lanes the f32 test cannot decide: the scalar test decides in f64.
         for_each_lane(m & lanes.exact, |i| {
-            let ray = &p.rays[i];
+            let ray = &p.rays[i].ray;
             let [a, b, c] = self.triangles[prim as usize];
-            if let Some(h) = intersect_triangle(&RayShear::new(ray), a, b, c, ray.t_min, ray.t_max)
-            {
-                let h = Hit {
-                    t: h.t,
-                    prim,
-                    u: h.u,
-                    v: h.v,
-                };
-                let current = Hit {
-                    t: best.t[i],
-                    prim: best.prim[i],
-                    u: best.u[i],
-                    v: best.v[i],
-                };
-                if best.prim[i] == u32::MAX || h.is_before(&current) {
-                    best.t[i] = h.t;
-                    best.prim[i] = prim;
-                    best.u[i] = h.u;
-                    best.v[i] = h.v;
-                }
+            if let Some(h) = intersect_triangle(&p.shear(i), a, b, c, ray.t_min, ray.t_max) {
+                best.keep_closer(p, i, prim, h);
             }
         });
     }
 
     /// The lanes of `m` that hit triangle `prim` anywhere in their interval.
     #[inline(always)]
-    fn any_in_triangle(&self, p: &Packet<'_>, prim: u32, m: u32) -> u32 {
+    fn any_in_triangle(&self, p: &Packet, prim: u32, m: u32) -> u32 {
         let lanes = p.triangle_lanes(self.triangles[prim as usize]);
         let mut hit = m & lanes.hit;
         for_each_lane(m & lanes.exact, |i| {
-            let ray = &p.rays[i];
+            let ray = &p.rays[i].ray;
             let [a, b, c] = self.triangles[prim as usize];
-            if intersect_triangle(&RayShear::new(ray), a, b, c, ray.t_min, ray.t_max).is_some() {
+            if intersect_triangle(&p.shear(i), a, b, c, ray.t_min, ray.t_max).is_some() {
                 hit |= 1 << i;
             }
         });
@@ -826,7 +808,7 @@ struct TriangleLanes {
     exact: u32,
 }
 
-impl Packet<'_> {
+impl Packet {
     /// One inner node: narrows `cur` to the near child's lanes and
     /// intervals (or to the far child's when no lane enters the near one),
     /// and returns the far child to postpone, if any lane enters both.
@@ -901,7 +883,7 @@ impl Packet<'_> {
     #[inline(always)]
     fn shear(&self, i: usize) -> RayShear {
         RayShear {
-            origin: self.rays[i].origin,
+            origin: self.rays[i].ray.origin,
             kx: self.k[0],
             ky: self.k[1],
             kz: self.k[2],

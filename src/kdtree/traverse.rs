@@ -2,9 +2,9 @@
 //!
 //! Robustness (see the design's "known kd-tree failure modes"):
 //! - the ray's parametric interval in each cell is widened by a tolerance
-//!   `tol`, a small fraction of the ray's extent through the scene box, so a
-//!   float rounding in a plane crossing never drops the cell that holds the
-//!   nearest hit;
+//!   `tol`, a small fraction of the ray's extent through the scene box (and
+//!   at least `2^-80`), so a float rounding in a plane crossing never drops
+//!   the cell that holds the nearest hit;
 //! - a ray whose direction component on the split axis is 0 or -0 visits
 //!   only the side of its origin, and both sides when the origin lies on the
 //!   plane (no `0 * inf = NaN` interval is ever used);
@@ -12,19 +12,38 @@
 //!   nearest is kept with ties broken by the smaller primitive index, and a
 //!   postponed subtree is skipped only when its interval starts beyond the
 //!   best hit; so the answer is the one a brute-force loop gives;
-//! - NaN or infinite rays miss at once.
+//! - NaN or infinite rays miss at once;
+//! - the ray traversed is the ray's canonical form (`Ray::canonical`): its
+//!   direction's largest component is in `[1, 2)` and none is below `2^-60`
+//!   but zero, so every reciprocal is finite and crossings stay in range;
+//!   hits compare in the original ray's `t`, and a subtree is skipped when
+//!   its canonical interval starts beyond the last canonical parameter that
+//!   converts to at most the best `t` (`CanonicalRay::last_at_most`).
 
 use glam::Vec3;
 
 use super::node::Node;
 use super::NodeTree;
-use crate::geometry::{Hit, Ray};
+use crate::geometry::{CanonicalRay, Hit, Ray};
 
 /// The deepest tree that traversal supports (the fixed stack size).
 pub const MAX_DEPTH: usize = 64;
 
 /// Relative widening of plane crossings (see the module docs).
 const TOL_REL: f32 = 1e-5;
+
+/// The least widening, `2^-80`: near the ray's origin the triangle test's
+/// sheared coordinates are rounded to the denormal spacing `2^-149`, and a
+/// canonical direction component that is not zero is at least `2^-61`, so
+/// that rounding moves a plane crossing by at most `2^-87` in `t`.
+const TOL_ABS: f32 = 1.0 / (1u128 << 80) as f32;
+
+/// How far plane crossings are widened for a ray whose root interval is
+/// `[t0, t1]` (shared with the packet kernel, which must widen alike).
+#[inline(always)]
+pub(super) fn crossing_tolerance(t0: f32, t1: f32) -> f32 {
+    (TOL_REL * t0.abs().max(t1.abs())).max(TOL_ABS)
+}
 
 #[derive(Clone, Copy, Default)]
 struct Entry {
@@ -45,13 +64,14 @@ struct Prepared {
 }
 
 impl NodeTree {
+    /// Prepare a canonical ray (`CanonicalRay::ray`) for traversal.
     fn prepare(&self, ray: &Ray) -> Option<Prepared> {
         if self.prim_count == 0 || !ray.is_traceable() {
             return None;
         }
         let inv = ray.dir.recip();
         let (t0, t1) = self.bounds.ray_slabs(ray.origin, inv)?;
-        let tol = TOL_REL * t0.abs().max(t1.abs());
+        let tol = crossing_tolerance(t0, t1);
         let (t0, t1) = ((t0 - tol).max(ray.t_min), (t1 + tol).min(ray.t_max));
         // (NaN in either fails both comparisons and misses too.)
         if t0 > t1 || t0.is_nan() || t1.is_nan() {
@@ -68,15 +88,27 @@ impl NodeTree {
     }
 
     /// Closest hit of `ray`, with `test(prim)` intersecting one primitive
-    /// over the ray's own interval. The hit kept is the nearest, ties going to
-    /// the smaller primitive index.
+    /// with `ray` over its own interval (in `ray`'s units of `t`). The hit
+    /// kept is the nearest, ties going to the smaller primitive index.
+    /// Traversal follows the ray's canonical form ([`Ray::canonical`]).
     #[inline]
-    pub fn intersect_with<F>(&self, ray: &Ray, mut test: F) -> Option<Hit>
+    pub fn intersect_with<F>(&self, ray: &Ray, test: F) -> Option<Hit>
     where
         F: FnMut(u32) -> Option<Hit>,
     {
-        let p = self.prepare(ray)?;
+        self.intersect_canonical(&ray.canonical()?, test)
+    }
+
+    /// [`NodeTree::intersect_with`] for a ray already in canonical form;
+    /// `test` answers in the original ray's units.
+    #[inline]
+    pub(crate) fn intersect_canonical<F>(&self, ray: &CanonicalRay, mut test: F) -> Option<Hit>
+    where
+        F: FnMut(u32) -> Option<Hit>,
+    {
+        let p = self.prepare(&ray.ray)?;
         let mut best: Option<Hit> = None;
+        // The canonical parameter beyond which no hit can beat `best`.
         let mut best_t = f32::INFINITY;
         let mut stack = [Entry::default(); MAX_DEPTH + 1];
         let mut sp = 0usize;
@@ -88,7 +120,7 @@ impl NodeTree {
                     for &prim in self.leaf_prims(&n) {
                         if let Some(h) = test(prim) {
                             if best.is_none_or(|b| h.is_before(&b)) {
-                                best_t = h.t;
+                                best_t = ray.last_at_most(h.t);
                                 best = Some(h);
                             }
                         }
@@ -113,12 +145,23 @@ impl NodeTree {
 
     /// True when `test(prim)` holds for some primitive in a cell the ray
     /// passes through: any-hit traversal that stops at the first hit.
+    /// Traversal follows the ray's canonical form ([`Ray::canonical`]).
     #[inline]
-    pub fn occluded_with<F>(&self, ray: &Ray, mut test: F) -> bool
+    pub fn occluded_with<F>(&self, ray: &Ray, test: F) -> bool
     where
         F: FnMut(u32) -> bool,
     {
-        let Some(p) = self.prepare(ray) else {
+        ray.canonical()
+            .is_some_and(|c| self.occluded_canonical(&c, test))
+    }
+
+    /// [`NodeTree::occluded_with`] for a ray already in canonical form.
+    #[inline]
+    pub(crate) fn occluded_canonical<F>(&self, ray: &CanonicalRay, mut test: F) -> bool
+    where
+        F: FnMut(u32) -> bool,
+    {
+        let Some(p) = self.prepare(&ray.ray) else {
             return false;
         };
         let mut stack = [Entry::default(); MAX_DEPTH + 1];
