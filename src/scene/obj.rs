@@ -18,6 +18,7 @@
 //! # Ok::<(), kdray::Error>(())
 //! ```
 
+use std::borrow::Cow;
 use std::cell::RefCell;
 use std::collections::HashMap;
 use std::fmt;
@@ -263,7 +264,8 @@ fn read_obj(path: &Path, with_materials: bool) -> Result<ObjFile, Error> {
     options.single_index = false;
     options.ignore_points = true;
     options.ignore_lines = true;
-    let mut reader = LineCounter::new(&bytes);
+    let text = without_vertex_colours(&bytes);
+    let mut reader = LineCounter::new(&text);
     let result = tobj::load_obj_buf(&mut reader, &options, |mtl| {
         if !with_materials {
             return Ok(Default::default());
@@ -331,6 +333,41 @@ fn load_mtl(file: &Path, warnings: &mut Vec<Warning>) -> tobj::MTLLoadResult {
         });
     }
     loaded
+}
+
+/// The OBJ file without vertex colours (`v x y z r g b` as `v x y z`),
+/// which kdray does not use. tobj 4.0.5 fails a face whose vertices have
+/// no colour when earlier `v` lines had one, but only if the face's model
+/// ends after those lines, which depends on whether `usemtl` names a loaded
+/// material: `load_mesh` failed where `load_scene` loaded (found by the
+/// `obj` fuzz target). Lines keep their places, so tobj's line numbers stay
+/// right.
+fn without_vertex_colours(bytes: &[u8]) -> Cow<'_, [u8]> {
+    // tobj reads each line as a string and splits it at any whitespace.
+    fn coloured(line: &[u8]) -> Option<Vec<&str>> {
+        let text = std::str::from_utf8(line).ok()?;
+        let mut words = text.split_whitespace();
+        let is_vertex = words.next() == Some("v");
+        let position: Vec<&str> = words.by_ref().take(3).collect();
+        (is_vertex && position.len() == 3 && words.count() == 3).then_some(position)
+    }
+    if !bytes
+        .split(|&b| b == b'\n')
+        .any(|line| coloured(line).is_some())
+    {
+        return Cow::Borrowed(bytes);
+    }
+    let mut out = Vec::with_capacity(bytes.len());
+    for (i, line) in bytes.split(|&b| b == b'\n').enumerate() {
+        if i > 0 {
+            out.push(b'\n');
+        }
+        match coloured(line) {
+            Some(position) => out.extend_from_slice(format!("v {}", position.join(" ")).as_bytes()),
+            None => out.extend_from_slice(line),
+        }
+    }
+    Cow::Owned(out)
 }
 
 /// The first line (1-based) of an MTL file that gives `Ka`, `Kd`, `Ks` or
@@ -564,6 +601,31 @@ mod tests {
         let path = dir.join(name);
         std::fs::write(&path, text).unwrap();
         path
+    }
+
+    #[test]
+    fn vertex_colours_on_some_vertices_are_ignored_alike() {
+        // Found by the `obj` fuzz target: the face's model ends at `usemtl
+        // b` only when material `a` is loaded, before the coloured vertex;
+        // otherwise at the end of the file, after it, where tobj 4.0.5
+        // wanted colours for the face's vertices too.
+        write("colours.mtl", "newmtl a\n");
+        let obj = write(
+            "colours.obj",
+            "mtllib colours.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nusemtl a\nf 1 2 3\nusemtl b\nv 0 1 2 3 4 5\n",
+        );
+        let mesh = load_mesh(&obj).unwrap();
+        let scene = load_scene(&obj).unwrap().scene;
+        assert_eq!(mesh.len(), 1);
+        assert_eq!(scene.mesh().triangle(0), mesh.triangle(0));
+        // Lines keep their numbers: an error after a coloured vertex names
+        // its own line.
+        let bad = write(
+            "colours-bad.obj",
+            "v 0 0 0 1 1 1\nv 1 0 0\nv 1 x 0\nf 1 2 3\n",
+        );
+        let e = load_mesh(&bad).unwrap_err();
+        assert!(matches!(e, Error::Parse { line: Some(3), .. }), "{e}");
     }
 
     #[test]
