@@ -80,6 +80,9 @@ pub struct TriangleHit {
 impl RayShear {
     /// Precompute the shear of a ray. The ray must be traceable
     /// (`Ray::is_traceable`); other rays should not be intersected at all.
+    /// Every query passes the ray's canonical form ([`Ray::canonical`]),
+    /// whose shear ratios are zero or at least `2^-61` and whose `sz` is in
+    /// `(1/2, 1]`, so they never underflow; its `t` is in that ray's units.
     #[inline]
     pub fn new(ray: &Ray) -> RayShear {
         let d = ray.dir;
