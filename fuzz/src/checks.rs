@@ -151,18 +151,6 @@ fn check_tree(what: &str, mesh: &Mesh, tree: &KdTree, reference: &BruteForce, ra
         let want = reference.intersect(ray);
         let got = tree.intersect(ray);
         let occluded = tree.occluded(ray);
-        if (hit_key(got) != hit_key(want) || occluded != want.is_some())
-            && (want.is_some_and(|h| is_off_triangle(mesh, ray, &h))
-                || shear_underflows(ray)
-                || ray
-                    .dir
-                    .to_array()
-                    .iter()
-                    .any(|&d| d != 0.0 && d.recip().is_infinite())
-                || [want, got].iter().flatten().any(|h| h.t < DENORMAL_T))
-        {
-            continue;
-        }
         assert_eq!(
             hit_key(got),
             hit_key(want),
@@ -191,58 +179,6 @@ fn check_tree(what: &str, mesh: &Mesh, tree: &KdTree, reference: &BruteForce, ra
             );
         }
     }
-}
-
-/// True when the point of a hit lies clearly outside its triangle's box:
-/// the watertight test's answer for a ray (almost) in the triangle's plane,
-/// whose `t` is then a rounding artefact (a tiny determinant divides a tiny
-/// numerator). Brute force reports such a hit wherever the ray is, a tree
-/// only where the ray passes the triangle's cells, so they may disagree.
-/// This is a known bug of `intersect_triangle` (reproducer in
-/// `fuzz/known-crashes/build_tree/`); the checks skip rays whose
-/// disagreement it explains until the triangle test rejects such hits.
-fn is_off_triangle(mesh: &Mesh, ray: &Ray, hit: &Hit) -> bool {
-    let [a, b, c] = mesh.triangle(hit.prim as usize);
-    let (lo, hi) = (a.min(b).min(c), a.max(b).max(c));
-    let p = ray.at(hit.t);
-    let margin = 1e-4 * ((hi - lo).max_element() + p.abs().max_element());
-    (lo - p).max_element() > margin || (p - hi).max_element() > margin
-}
-
-// A direction component below 2^-128 in size has an infinite reciprocal:
-// traversal's plane crossings are then infinite or NaN and a tree misses
-// real hits (a ray of direction (0, 7e-40, 1e-38) starting 1e-38 below a
-// face). A known bug of traversal (reproducer in
-// `fuzz/known-crashes/traverse/`); the checks skip such rays when they
-// disagree.
-
-/// Hits nearer than this (in units of the ray's direction) come from
-/// denormal arithmetic: the triangle test's `t` is then off by more than
-/// traversal's relative widening of plane crossings (`1e-5`), so a tree can
-/// drop a cell that holds a tie or a nearer hit (a ray of direction
-/// `f32::MAX` along a split plane, `t` about `1e-39`). A known bug of the
-/// traversal tolerance (reproducer in `fuzz/known-crashes/traverse/`); the
-/// checks skip rays whose disagreement it explains.
-const DENORMAL_T: f32 = 1e-30;
-
-/// True when a direction component is not zero but the watertight test's
-/// shear of it (`d[k] / d[kz]`, `kz` the largest component) underflows to
-/// zero: the triangle test then traces an axis-aligned ray while traversal
-/// follows the real one, which may lie a denormal away on the other side of
-/// a split plane (a ray along a cube's edge hits the far corner in brute
-/// force and misses in the tree). A known bug of `RayShear` (reproducer in
-/// `fuzz/known-crashes/traverse/`); the checks skip rays whose disagreement
-/// it explains.
-fn shear_underflows(ray: &Ray) -> bool {
-    let a = ray.dir.abs();
-    let kz = if a.x >= a.y && a.x >= a.z {
-        0
-    } else if a.y >= a.z {
-        1
-    } else {
-        2
-    };
-    (0..3).any(|k| k != kz && ray.dir[k] != 0.0 && ray.dir[k] / ray.dir[kz] == 0.0)
 }
 
 /// Rays through the vertices, edge midpoints and centroids of up to
@@ -729,7 +665,7 @@ pub fn check_obj(data: &[u8]) {
     let names_device = ["/dev", "/proc", "/sys", "/run"]
         .iter()
         .any(|d| data.windows(d.len()).any(|w| w == d.as_bytes()));
-    if data.len() > MAX_OBJ_BYTES || names_device || hits_tobj_short_vector_panic(data) {
+    if data.len() > MAX_OBJ_BYTES || names_device {
         return;
     }
     let scratch = Scratch::new();
@@ -751,29 +687,6 @@ pub fn check_obj(data: &[u8]) {
     scratch.write("t.png", texture);
     let path = scratch.write("with-mtl.obj", &text);
     check_obj_file(&path);
-}
-
-/// True when an MTL line that kdray would hand to tobj 4.0.5 makes it
-/// panic: `Ka`, `Kd`, `Ks` or `Ke` followed by fewer than three words that
-/// all parse as numbers (`parse_float3` unwraps a failed conversion of the
-/// parsed values to `[f32; 3]`; tobj's own `lib.rs:783`). kdray's
-/// `load_scene` passes such a file straight to `tobj::load_mtl_buf`, so the
-/// bug is reported, the reproducer kept in `fuzz/known-crashes/obj/`, and
-/// inputs that would hit it are skipped here until `load_scene` guards
-/// against it; then this filter goes and the reproducer moves into the
-/// corpus. Any line of the input is checked, since an OBJ may name any file
-/// as its MTL, itself included.
-fn hits_tobj_short_vector_panic(data: &[u8]) -> bool {
-    // Lines of each part (the NUL bytes split the OBJ from its MTL).
-    let text = String::from_utf8_lossy(data);
-    text.split(['\n', '\0']).any(|line| {
-        let mut words = line.split_whitespace();
-        if !matches!(words.next(), Some("Ka" | "Kd" | "Ks" | "Ke")) {
-            return false;
-        }
-        let values: Vec<&str> = words.take(3).collect();
-        values.len() < 3 && values.iter().all(|w| w.parse::<f32>().is_ok())
-    })
 }
 
 /// Load one OBJ file both ways; whatever loads must agree, build, validate
