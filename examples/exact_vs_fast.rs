@@ -8,11 +8,9 @@
 //! ```
 //! Run from the package root: the meshes are read from `../shared/data/`.
 
-use std::hint::black_box;
-use std::time::Instant;
-
 use kdray::build::{build_exact, BuildConfig, Builder};
-use kdray::{KdTree, Mesh};
+use kdray::metrics::timed_median;
+use kdray::Mesh;
 
 const MESHES: &[&str] = &[
     "stanford-bunny.obj",
@@ -24,20 +22,6 @@ const MESHES: &[&str] = &[
     "cheburashka.obj",
     "alligator.obj",
 ];
-
-/// Median wall time of `runs` calls after one warm-up call, in ms, and the
-/// last result.
-fn time_ms(runs: usize, mut f: impl FnMut() -> KdTree) -> (f64, KdTree) {
-    let mut tree = black_box(f());
-    let mut times = Vec::with_capacity(runs);
-    for _ in 0..runs {
-        let start = Instant::now();
-        tree = black_box(f());
-        times.push(start.elapsed().as_secs_f64() * 1e3);
-    }
-    times.sort_by(f64::total_cmp);
-    (times[runs / 2], tree)
-}
 
 fn main() -> Result<(), kdray::Error> {
     let big = std::env::args().any(|a| a == "--big");
@@ -69,16 +53,16 @@ fn main() -> Result<(), kdray::Error> {
         let check = build_exact(mesh, &exact_serial)?;
         check.validate(mesh)?;
         fast.build(mesh)?.validate(mesh)?;
-        let (exact_ms, exact_tree) = time_ms(3, || {
+        let (exact_ms, exact_tree) = timed_median(3, || {
             build_exact(mesh, &exact_serial).expect("checked above")
         });
         let (exact_all_ms, exact_all_tree) =
-            time_ms(3, || build_exact(mesh, &exact_all).expect("checked above"));
+            timed_median(3, || build_exact(mesh, &exact_all).expect("checked above"));
         assert!(
             exact_all_tree == exact_tree,
             "{name}: the parallel exact tree differs"
         );
-        let (fast_ms, fast_tree) = time_ms(3, || fast.build(mesh).expect("checked above"));
+        let (fast_ms, fast_tree) = timed_median(3, || fast.build(mesh).expect("checked above"));
         let (e, f) = (exact_tree.stats().sah_cost, fast_tree.stats().sah_cost);
         println!(
             "| {name} | {} | {exact_ms:.1} | {exact_all_ms:.1} | {e:.3} | {fast_ms:.1} | {f:.3} | {:.4} |",

@@ -319,7 +319,8 @@ fn narrow_t1(t1: f32, hi: f32) -> f32 {
 
 /// Calls `f` for every lane set in `m`, lowest first.
 #[inline(always)]
-fn for_each_lane(mut m: u32, mut f: impl FnMut(usize)) {
+pub(crate) fn for_each_lane(m: impl Into<u32>, mut f: impl FnMut(usize)) {
+    let mut m = m.into();
     while m != 0 {
         f(m.trailing_zeros() as usize);
         m &= m - 1;

@@ -11,9 +11,9 @@ use super::camera::Camera;
 use super::color::encode_rgb8;
 use super::frame::{Frame, RayCounts};
 use super::scene::{Scene, Surface};
-use super::traceable::{for_lanes as lanes, Traceable};
+use super::traceable::Traceable;
 use crate::geometry::{Hit, Ray};
-use crate::kdtree::packet::{LaneMask, PACKET_LANES};
+use crate::kdtree::packet::{for_each_lane as lanes, LaneMask, PACKET_LANES};
 use crate::runtime::{TaskPool, WorkerPool};
 use crate::Error;
 

@@ -5,7 +5,7 @@
 //! after the other as a merged mesh would.
 
 use crate::geometry::{Aabb, Hit, Ray};
-use crate::kdtree::packet::{LaneMask, PacketHits, PacketOcclusion, PACKET_LANES};
+use crate::kdtree::packet::{for_each_lane, LaneMask, PacketHits, PacketOcclusion, PACKET_LANES};
 use crate::KdTree;
 
 /// Closest-hit and any-hit queries over primitives `0..prim_count()`.
@@ -29,30 +29,20 @@ pub trait Traceable: Sync {
     /// The closest hits of the lanes of `mask`.
     fn intersect_packet(&self, rays: &[Ray; PACKET_LANES], mask: LaneMask) -> PacketHits {
         let mut hits = [None; PACKET_LANES];
-        for_lanes(mask, |i| hits[i] = self.intersect(&rays[i]));
+        for_each_lane(mask, |i| hits[i] = self.intersect(&rays[i]));
         PacketHits { hits, single: mask }
     }
 
     /// The lanes of `mask` whose ray hits anything.
     fn occluded_packet(&self, rays: &[Ray; PACKET_LANES], mask: LaneMask) -> PacketOcclusion {
         let mut occluded = 0;
-        for_lanes(mask, |i| {
+        for_each_lane(mask, |i| {
             occluded |= LaneMask::from(self.occluded(&rays[i])) << i
         });
         PacketOcclusion {
             occluded,
             single: mask,
         }
-    }
-}
-
-/// Calls `f` for every lane set in `mask`.
-#[inline]
-pub(crate) fn for_lanes(mask: LaneMask, mut f: impl FnMut(usize)) {
-    let mut m = mask;
-    while m != 0 {
-        f(m.trailing_zeros() as usize);
-        m &= m - 1;
     }
 }
 
@@ -179,7 +169,7 @@ impl<const N: usize> Traceable for Layers<'_, N> {
         for (k, layer) in self.layers.iter().enumerate() {
             let p = layer.intersect_packet(rays, mask);
             out.single |= p.single;
-            for_lanes(mask, |i| {
+            for_each_lane(mask, |i| {
                 if let Some(h) = p.hits[i] {
                     let h = self.shift(k, h);
                     if out.hits[i].is_none_or(|b| h.is_before(&b)) {

@@ -61,7 +61,6 @@ use super::crowd::Crowd;
 use crate::build::{build_exact, Builder};
 use crate::geometry::{Aabb, Hit, Ray, MAX_TRIANGLES};
 use crate::kdtree::brute_force_intersect_triangles;
-use crate::kdtree::packet::{LaneMask, PacketHits, PacketOcclusion, PACKET_LANES};
 use crate::{Error, KdTree, NodeTree};
 
 /// Rounding margin of an instance's world box relative to the size of its
@@ -375,28 +374,6 @@ impl Instances {
         })
     }
 
-    /// The closest hits of the lanes of `mask`, lane for lane what
-    /// [`Instances::intersect`] gives (lanes not in `mask` get `None`). For
-    /// now every lane is traced as a single ray, so `single == mask`.
-    pub fn intersect_packet(&self, rays: &[Ray; PACKET_LANES], mask: LaneMask) -> PacketHits {
-        let mut hits = [None; PACKET_LANES];
-        for_each_lane(mask, |i| hits[i] = self.intersect(&rays[i]));
-        PacketHits { hits, single: mask }
-    }
-
-    /// The lanes of `mask` whose ray hits something, lane for lane what
-    /// [`Instances::occluded`] gives. Every lane is traced as a single ray.
-    pub fn occluded_packet(&self, rays: &[Ray; PACKET_LANES], mask: LaneMask) -> PacketOcclusion {
-        let mut occluded: LaneMask = 0;
-        for_each_lane(mask, |i| {
-            occluded |= LaneMask::from(self.occluded(&rays[i])) << i
-        });
-        PacketOcclusion {
-            occluded,
-            single: mask,
-        }
-    }
-
     /// The reference for [`Instances::intersect`]: every instance in order,
     /// the ray carried into its object space by
     /// [`Instance::ray_to_object`], every triangle of its object tested;
@@ -480,17 +457,9 @@ fn max_abs(b: Aabb) -> f32 {
     b.min.abs().max(b.max.abs()).max_element()
 }
 
-/// Calls `f` for every lane set in `mask`.
-fn for_each_lane(mask: LaneMask, mut f: impl FnMut(usize)) {
-    let mut m = mask;
-    while m != 0 {
-        f(m.trailing_zeros() as usize);
-        m &= m - 1;
-    }
-}
-
 /// A two-level structure traces like a tree over the flattened mesh, so
-/// the renderer draws it over the flattened scene.
+/// the renderer draws it over the flattened scene. Packets are the trait's
+/// default: every lane traced as a single ray (`single == mask`).
 impl crate::render::Traceable for Instances {
     fn prim_count(&self) -> usize {
         Instances::prim_count(self)
@@ -504,12 +473,6 @@ impl crate::render::Traceable for Instances {
     fn occluded(&self, ray: &Ray) -> bool {
         Instances::occluded(self, ray)
     }
-    fn intersect_packet(&self, rays: &[Ray; PACKET_LANES], mask: LaneMask) -> PacketHits {
-        Instances::intersect_packet(self, rays, mask)
-    }
-    fn occluded_packet(&self, rays: &[Ray; PACKET_LANES], mask: LaneMask) -> PacketOcclusion {
-        Instances::occluded_packet(self, rays, mask)
-    }
 }
 
 #[cfg(test)]
@@ -517,6 +480,8 @@ mod tests {
     use super::*;
     use crate::build::BuildConfig;
     use crate::generate;
+    use crate::kdtree::packet::{LaneMask, PACKET_LANES};
+    use crate::render::Traceable;
 
     fn builder() -> Builder {
         Builder::new(BuildConfig::default().with_threads(1))
