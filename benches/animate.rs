@@ -16,11 +16,13 @@ use std::time::{Duration, Instant};
 
 use kdray::build::{BuildConfig, Builder};
 use kdray::kdtree::brute_force_intersect;
-use kdray::render::{Camera, RenderSettings, Renderer, SceneParts, Traceable};
+use kdray::kdtree::Traceable;
+use kdray::render::{Camera, RenderSettings, Renderer};
 use kdray::runtime::WorkerPool;
 use kdray::scene::animation::{frame_time, Deform, Deformer};
 use kdray::scene::demo;
 use kdray::scene::dynamic::{DynamicPart, DynamicScene};
+use kdray::scene::SceneParts;
 use kdray::{generate, Mesh};
 
 /// One scene to animate: how to make it afresh and its camera.
@@ -101,7 +103,7 @@ fn main() {
     let quick = util::quick();
     let frames = if quick { 4 } else { 10 };
     let sizes: &[u32] = if quick { &[512] } else { &[512, 1024] };
-    let all_threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let all_threads = kdray::runtime::hardware_threads();
     let mut threads = vec![1];
     if all_threads > 1 {
         threads.push(all_threads);
@@ -110,7 +112,7 @@ fn main() {
     let mut cases = vec![Case {
         name: "built-in scene".into(),
         make: Box::new(|| demo::default_scene().unwrap()),
-        camera: Box::new(|size| demo::default_camera(size, size)),
+        camera: Box::new(|size| Camera::from_view(&demo::default_view(), size, size)),
     }];
     match kdray::scene::obj::load_mesh("../shared/data/stanford-bunny.obj") {
         Ok(bunny) => {

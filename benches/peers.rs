@@ -79,6 +79,7 @@ use std::time::{Duration, Instant};
 
 use kdray::build::{BuildConfig, Builder};
 use kdray::kdtree::BruteForce;
+use kdray::metrics::{median, ms};
 use kdray::render::Camera;
 use kdray::runtime::WorkerPool;
 use kdray::{Aabb, KdTree, Mesh, Ray, Vec3};
@@ -665,15 +666,6 @@ struct Case<'a> {
     shading: &'a Shading,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
-fn ms(d: Duration) -> f64 {
-    d.as_secs_f64() * 1e3
-}
-
 fn measure<L: Library>(lib: &mut L, case: &Case<'_>, pool: &WorkerPool) -> Row {
     let threads = pool.threads();
     // Check before timing: the warm-up build against brute force.
@@ -701,9 +693,9 @@ fn measure<L: Library>(lib: &mut L, case: &Case<'_>, pool: &WorkerPool) -> Row {
     let frame_ms = util::median_ms(RUNS, || trace_primary(pool, &accel, case.rays));
     Row {
         label: lib.label(),
-        build_ms: median(builds),
+        build_ms: median(&mut builds),
         mrays: case.rays.len() as f64 / frame_ms / 1e3,
-        image_ms: median(images),
+        image_ms: median(&mut images),
         agreement,
         counts,
     }

@@ -20,8 +20,10 @@ use std::time::{Duration, Instant};
 
 use kdray::build::{BuildConfig, Builder};
 use kdray::kdtree::packet::{packet_kernel, LaneMask, PACKET_LANES};
-use kdray::render::{Camera, Frame, RenderSettings, Renderer, Scene, Tracing};
+use kdray::metrics::{self, ms};
+use kdray::render::{Camera, Frame, RenderSettings, Renderer, Tracing};
 use kdray::runtime::WorkerPool;
+use kdray::scene::Scene;
 use kdray::{KdTree, Mesh, Ray};
 
 /// CPU time used so far by every thread of this process (Linux: the
@@ -63,12 +65,12 @@ fn median_pair<R>(runs: usize, mut f: impl FnMut(usize) -> R) -> [(Timing, R); 2
     }
     let [a, b] = last;
     let timing = |k: usize| Timing {
-        wall: middle(walls[k].clone()),
+        wall: metrics::median(&mut walls[k].clone()),
         cpu: cpus[k]
             .iter()
             .copied()
             .collect::<Option<Vec<_>>>()
-            .map(middle),
+            .map(|mut c| metrics::median(&mut c)),
     };
     [(timing(0), a), (timing(1), b)]
 }
@@ -85,10 +87,13 @@ fn median<R>(runs: usize, mut f: impl FnMut() -> R) -> (Timing, R) {
         walls.push(start.elapsed());
         cpus.push(process_cpu().zip(cpu).map(|(b, a)| b.saturating_sub(a)));
     }
-    let cpu = cpus.into_iter().collect::<Option<Vec<_>>>().map(middle);
+    let cpu = cpus
+        .into_iter()
+        .collect::<Option<Vec<_>>>()
+        .map(|mut c| metrics::median(&mut c));
     (
         Timing {
-            wall: middle(walls),
+            wall: metrics::median(&mut walls),
             cpu,
         },
         last,
@@ -96,14 +101,6 @@ fn median<R>(runs: usize, mut f: impl FnMut() -> R) -> (Timing, R) {
 }
 
 /// The median of some durations.
-fn middle(mut d: Vec<Duration>) -> Duration {
-    d.sort();
-    d[d.len() / 2]
-}
-
-fn ms(d: Duration) -> f64 {
-    d.as_secs_f64() * 1e3
-}
 
 fn cpu_ms(d: Option<Duration>) -> String {
     d.map_or("n/a".to_owned(), |d| format!("{:.1} ms", ms(d)))

@@ -10,33 +10,18 @@
 use std::hint::black_box;
 use std::ops::Range;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::{Duration, Instant};
 
+use kdray::metrics::{median_time, ms};
 use kdray_runtime::{TaskContext, TaskPool, WorkerPool};
 
 /// Runs `f` `runs` times (after one untimed warm-up run) and returns the
 /// median wall time.
-fn median<R>(runs: usize, mut f: impl FnMut() -> R) -> Duration {
-    black_box(f());
-    let mut times: Vec<Duration> = (0..runs)
-        .map(|_| {
-            let start = Instant::now();
-            black_box(f());
-            start.elapsed()
-        })
-        .collect();
-    times.sort();
-    times[times.len() / 2]
-}
 
 /// Milliseconds of `d`.
-fn ms(d: Duration) -> f64 {
-    d.as_secs_f64() * 1e3
-}
 
 /// The thread counts to report: 1, 2 and the machine's parallelism.
 fn thread_counts() -> Vec<usize> {
-    let available = std::thread::available_parallelism().map_or(1, usize::from);
+    let available = kdray_runtime::hardware_threads();
     let mut counts = vec![1, 2, available];
     counts.sort_unstable();
     counts.dedup();
@@ -50,14 +35,15 @@ fn thread_counts() -> Vec<usize> {
 fn ring_ops_per_second() -> f64 {
     const OPS: u64 = 4_000_000;
     let tasks = TaskPool::<u64>::new();
-    let time = median(5, || {
+    let time = median_time(5, || {
         let mut sum = 0u64;
         for i in 0..OPS {
             tasks.try_push(i).unwrap();
             sum = sum.wrapping_add(tasks.try_pop().unwrap());
         }
         sum
-    });
+    })
+    .0;
     OPS as f64 / time.as_secs_f64()
 }
 
@@ -94,7 +80,7 @@ fn chain_tasks_per_second(pool: &WorkerPool) -> f64 {
         u64::from(CHAINS * LENGTH),
         "every chain task ran"
     );
-    let time = median(5, run);
+    let time = median_time(5, run).0;
     f64::from(CHAINS * LENGTH) / time.as_secs_f64()
 }
 
@@ -181,7 +167,7 @@ fn main() {
     println!();
     println!(
         "{} hardware threads; median of 5 to 11 runs; the calling thread is worker 0.",
-        std::thread::available_parallelism().map_or(1, usize::from)
+        kdray_runtime::hardware_threads()
     );
 
     // Task pool throughput.
@@ -212,27 +198,29 @@ fn main() {
     let oversubscribed = WorkerPool::new(16).expect("worker pool");
     for pool in pools.iter().chain([&oversubscribed]) {
         const PHASES: u32 = 2000;
-        let time = median(5, || {
+        let time = median_time(5, || {
             for _ in 0..PHASES {
                 pool.broadcast(|worker| {
                     black_box(worker);
                 });
             }
-        });
+        })
+        .0;
         println!(
             "| broadcast | {} | {:.2} |",
             pool.threads(),
             ms(time) * 1e3 / f64::from(PHASES)
         );
         let tasks = TaskPool::<u32>::new();
-        let time = median(5, || {
+        let time = median_time(5, || {
             for _ in 0..PHASES {
                 tasks.try_push(1).unwrap();
                 pool.run_tasks(&tasks, |_, task| {
                     black_box(task);
                 });
             }
-        });
+        })
+        .0;
         println!(
             "| run_tasks, one task | {} | {:.2} |",
             pool.threads(),
@@ -252,7 +240,7 @@ fn main() {
     let tasks = TaskPool::new();
     for (leaves, grain) in [(1usize << 12, 4096u32), (1 << 17, 64)] {
         let reference = tree_sequential(0..leaves, grain);
-        let sequential = median(7, || tree_sequential(black_box(0..leaves), grain));
+        let sequential = median_time(7, || tree_sequential(black_box(0..leaves), grain)).0;
         for pool in &pools {
             let before: Vec<u64> = (0..pool.threads()).map(|w| pool.tasks_run(w)).collect();
             assert_eq!(
@@ -265,7 +253,7 @@ fn main() {
                 .enumerate()
                 .map(|(w, b)| (pool.tasks_run(w) - b).to_string())
                 .collect();
-            let parallel = median(7, || tree_parallel(pool, &tasks, leaves, grain));
+            let parallel = median_time(7, || tree_parallel(pool, &tasks, leaves, grain)).0;
             let overhead = if pool.threads() == 1 {
                 format!("{:+.1}%", (ms(parallel) / ms(sequential) - 1.0) * 100.0)
             } else {
@@ -291,7 +279,7 @@ fn main() {
     const N: usize = 100_000_000;
     let values: Vec<f32> = (0..N).map(|i| (i % 1024) as f32 * (1.0 / 1024.0)).collect();
     let exact: f64 = values.iter().map(|&v| f64::from(v)).sum();
-    let sequential = median(5, || sum_f32(black_box(&values)));
+    let sequential = median_time(5, || sum_f32(black_box(&values))).0;
     let mut base = None;
     for pool in &pools {
         let sum = || {
@@ -311,7 +299,7 @@ fn main() {
             sum().to_bits(),
             "the reduction is deterministic"
         );
-        let time = median(9, sum);
+        let time = median_time(9, sum).0;
         let base = *base.get_or_insert(time);
         println!(
             "| {} | {:.1} | {:.2} | {:.2}x |",

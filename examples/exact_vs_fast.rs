@@ -12,25 +12,16 @@ use kdray::build::{build_exact, BuildConfig, Builder};
 use kdray::metrics::timed_median;
 use kdray::Mesh;
 
-const MESHES: &[&str] = &[
-    "stanford-bunny.obj",
-    "spot/spot.obj",
-    "teapot.obj",
-    "suzanne.obj",
-    "cow.obj",
-    "fandisk.obj",
-    "cheburashka.obj",
-    "alligator.obj",
-];
+use kdray::metrics::{PROTOCOL_DATA, PROTOCOL_MESHES as MESHES};
 
 fn main() -> Result<(), kdray::Error> {
     let big = std::env::args().any(|a| a == "--big");
-    let threads = std::thread::available_parallelism().map_or(1, usize::from);
+    let threads = kdray::runtime::hardware_threads();
     let mut meshes: Vec<(String, Mesh)> = Vec::new();
     for name in MESHES {
         meshes.push((
             name.to_string(),
-            kdray::scene::obj::load_mesh(format!("../shared/data/{name}"))?,
+            kdray::scene::obj::load_mesh(format!("{PROTOCOL_DATA}/{name}"))?,
         ));
     }
     if big {
@@ -40,8 +31,8 @@ fn main() -> Result<(), kdray::Error> {
             kdray::generate::subdivide_midpoint(bunny, 2),
         ));
     }
-    let exact_serial = BuildConfig::exact().with_threads(1);
-    let exact_all = BuildConfig::exact().with_threads(0);
+    let exact_serial = BuildConfig::default().with_threads(1);
+    let exact_all = BuildConfig::default().with_threads(0);
     let fast = Builder::new(BuildConfig::default().with_threads(1));
     println!("threads available: {threads}; times are medians of 3 builds after a warm-up, in ms");
     println!(

@@ -10,62 +10,10 @@
 //! assert_eq!(bunny_like.len(), 4 * sphere.len());
 //! ```
 
-use std::collections::HashMap;
-
 use glam::Vec3;
 
-use crate::geometry::{Aabb, Mesh, Ray};
-
-/// A small deterministic random generator (xorshift64*), so generated
-/// scenes are the same on every machine.
-#[derive(Clone, Debug)]
-pub struct Rng(u64);
-
-impl Rng {
-    /// A generator from a seed (any value).
-    pub fn new(seed: u64) -> Rng {
-        Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
-    }
-
-    /// The next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-
-    /// Uniform in `[0, 1)`.
-    pub fn f32(&mut self) -> f32 {
-        (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
-    }
-
-    /// Uniform in `[lo, hi)`.
-    pub fn range(&mut self, lo: f32, hi: f32) -> f32 {
-        lo + (hi - lo) * self.f32()
-    }
-
-    /// Uniform in `0..n` (`n > 0`).
-    pub fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n as u64) as usize
-    }
-
-    /// Uniform in the unit cube.
-    pub fn vec3(&mut self) -> Vec3 {
-        Vec3::new(self.f32(), self.f32(), self.f32())
-    }
-
-    /// Uniform direction on the unit sphere.
-    pub fn direction(&mut self) -> Vec3 {
-        loop {
-            let v = self.vec3() * 2.0 - Vec3::ONE;
-            let l = v.length_squared();
-            if l > 1e-4 && l <= 1.0 {
-                return v / l.sqrt();
-            }
-        }
-    }
-}
+use crate::geometry::{shapes, Aabb, Mesh, Ray};
+pub use crate::rng::Rng;
 
 fn soup(tris: Vec<[Vec3; 3]>) -> Mesh {
     let positions: Vec<Vec3> = tris.iter().flatten().copied().collect();
@@ -92,73 +40,7 @@ pub fn random_soup(n: usize, seed: u64) -> Mesh {
 /// A closed icosphere of radius 1: 20 * 4^subdivisions triangles, vertices
 /// welded, so every edge is shared by exactly two triangles.
 pub fn icosphere(subdivisions: u32) -> Mesh {
-    let t = (1.0 + 5f32.sqrt()) / 2.0;
-    let mut positions: Vec<Vec3> = [
-        (-1.0, t, 0.0),
-        (1.0, t, 0.0),
-        (-1.0, -t, 0.0),
-        (1.0, -t, 0.0),
-        (0.0, -1.0, t),
-        (0.0, 1.0, t),
-        (0.0, -1.0, -t),
-        (0.0, 1.0, -t),
-        (t, 0.0, -1.0),
-        (t, 0.0, 1.0),
-        (-t, 0.0, -1.0),
-        (-t, 0.0, 1.0),
-    ]
-    .iter()
-    .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
-    .collect();
-    let mut triangles: Vec<[u32; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..subdivisions {
-        let (p, t) = subdivide_once(&positions, &triangles);
-        positions = p.into_iter().map(|v| v.normalize()).collect();
-        triangles = t;
-    }
-    Mesh::new(positions, triangles).expect("generated geometry is finite")
-}
-
-/// One round of 1-to-4 midpoint subdivision with shared midpoints welded.
-fn subdivide_once(positions: &[Vec3], triangles: &[[u32; 3]]) -> (Vec<Vec3>, Vec<[u32; 3]>) {
-    let mut positions = positions.to_vec();
-    let mut mids: HashMap<(u32, u32), u32> = HashMap::with_capacity(triangles.len() * 3 / 2);
-    let mut out = Vec::with_capacity(triangles.len() * 4);
-    let mut mid = |a: u32, b: u32, positions: &mut Vec<Vec3>| {
-        let key = (a.min(b), a.max(b));
-        *mids.entry(key).or_insert_with(|| {
-            positions.push((positions[a as usize] + positions[b as usize]) * 0.5);
-            (positions.len() - 1) as u32
-        })
-    };
-    for &[a, b, c] in triangles {
-        let ab = mid(a, b, &mut positions);
-        let bc = mid(b, c, &mut positions);
-        let ca = mid(c, a, &mut positions);
-        out.extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
-    }
-    (positions, out)
+    shapes::icosphere(subdivisions)
 }
 
 /// The protocol's scaled meshes: 1-to-4 midpoint subdivision (every
@@ -168,9 +50,31 @@ pub fn subdivide_midpoint(mesh: &Mesh, k: u32) -> Mesh {
     let mut positions = mesh.positions().to_vec();
     let mut triangles = mesh.triangles().to_vec();
     for _ in 0..k {
-        (positions, triangles) = subdivide_once(&positions, &triangles);
+        (positions, triangles) = shapes::subdivide_once(&positions, &triangles);
     }
     Mesh::new(positions, triangles).expect("midpoints of finite points are finite")
+}
+
+/// `n` triangles with corners on a coarse grid of quarter units, so that
+/// box bounds coincide often and many triangles lie flat in grid planes.
+pub fn grid_soup(n: usize, seed: u64) -> Mesh {
+    let mut r = Rng::new(seed);
+    let mut q = move || r.below(9) as f32 / 4.0;
+    let tris: Vec<[Vec3; 3]> = (0..n)
+        .map(|i| {
+            let a = Vec3::new(q(), q(), q());
+            let mut b = Vec3::new(q(), q(), q());
+            let mut c = Vec3::new(q(), q(), q());
+            if i % 3 == 0 {
+                // Flat on a random axis.
+                let axis = i % 9 / 3;
+                b[axis] = a[axis];
+                c[axis] = a[axis];
+            }
+            [a, b, c]
+        })
+        .collect();
+    soup(tris)
 }
 
 /// A lattice of axis-aligned unit-cell squares (two triangles each) lying
@@ -276,29 +180,6 @@ pub fn cube() -> Mesh {
         [1, 7, 5],
     ];
     Mesh::new(p, t).expect("finite")
-}
-
-/// The mesh scaled by `scale` about the origin, then moved by `offset`.
-/// Fails if that makes a coordinate infinite.
-pub fn transformed(mesh: &Mesh, scale: f32, offset: Vec3) -> Result<Mesh, crate::Error> {
-    let positions = mesh
-        .positions()
-        .iter()
-        .map(|&p| p * scale + offset)
-        .collect();
-    Mesh::new(positions, mesh.triangles().to_vec())
-}
-
-/// All meshes in one, triangles in order.
-pub fn merged(meshes: &[&Mesh]) -> Mesh {
-    let mut positions = Vec::new();
-    let mut triangles = Vec::new();
-    for m in meshes {
-        let base = positions.len() as u32;
-        positions.extend_from_slice(m.positions());
-        triangles.extend(m.triangles().iter().map(|t| t.map(|v| v + base)));
-    }
-    Mesh::new(positions, triangles).expect("inputs were checked")
 }
 
 /// `n` rays from points around `bounds` (up to one diagonal away) toward

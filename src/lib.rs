@@ -17,6 +17,8 @@
 //! # Ok::<(), kdray::Error>(())
 //! ```
 #![deny(unsafe_code)]
+// Every `pub` item is part of the public face; the rest says `pub(crate)`.
+#![warn(unreachable_pub)]
 
 pub mod build;
 mod error;
@@ -25,6 +27,7 @@ pub mod geometry;
 pub mod kdtree;
 pub mod metrics;
 pub mod render;
+mod rng;
 pub mod scene;
 #[cfg(feature = "proptest")]
 pub mod testing;

@@ -12,7 +12,7 @@
 //!
 //! let mesh = kdray::generate::icosphere(2);
 //! let fast = Builder::new(BuildConfig::fast().with_threads(1)).build(&mesh)?;
-//! let exact = build_exact(&mesh, &BuildConfig::exact())?;
+//! let exact = build_exact(&mesh, &BuildConfig::default())?;
 //! // The price of the fast build in tree quality: 1 is the exact builder's.
 //! assert_eq!(sah_ratio(&exact, &exact), 1.0);
 //! assert!(sah_ratio(&fast, &exact) >= 0.9);
@@ -25,13 +25,33 @@
 
 use std::hint::black_box;
 use std::ops::{Add, AddAssign};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use kdray_runtime::CountingAllocator;
 
 use crate::geometry::{Hit, Ray};
 use crate::kdtree::BruteForce;
 use crate::KdTree;
+
+/// The real models of the benchmark protocol, by path under its data
+/// folder ([`PROTOCOL_DATA`]): a scanned bunny (69,451 triangles), a
+/// textured cow, a teapot with cracks and overlaps, a quad-heavy monkey
+/// head, three more characters and a CAD part with large flat faces.
+pub const PROTOCOL_MESHES: [&str; 8] = [
+    "stanford-bunny.obj",
+    "spot/spot.obj",
+    "teapot.obj",
+    "suzanne.obj",
+    "cow.obj",
+    "fandisk.obj",
+    "cheburashka.obj",
+    "alligator.obj",
+];
+
+/// Where the protocol's meshes are, relative to a kdray checkout (the
+/// repository's root): a folder beside it, which kdray's own tests and
+/// benchmarks read in place.
+pub const PROTOCOL_DATA: &str = "../shared/data";
 
 /// Two hits at distances within this fraction of the reference distance are
 /// at the same distance (the protocol's relative 1e-5).
@@ -153,24 +173,48 @@ pub fn hit_mismatch(tree: &KdTree, reference: &BruteForce, rays: &[Ray]) -> HitM
     m
 }
 
+/// Milliseconds of `d`.
+#[inline]
+pub fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+/// The median of `values` (the upper one of the middle two for an even
+/// count), reordering them; NaNs sort last. Panics on an empty slice.
+pub fn median<T: PartialOrd + Copy>(values: &mut [T]) -> T {
+    assert!(!values.is_empty(), "the median of nothing");
+    // A NaN is the value that is not equal to itself.
+    let nan = |x: &T| x.partial_cmp(x).is_none();
+    values.sort_by(|a, b| {
+        (nan(a).cmp(&nan(b))).then(a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal))
+    });
+    values[values.len() / 2]
+}
+
+/// The median wall time of `runs` (at least 1) calls of `f`, after one
+/// untimed warm-up call, and what the last call returned.
+pub fn median_time<T>(runs: usize, mut f: impl FnMut() -> T) -> (Duration, T) {
+    let mut last = black_box(f());
+    let mut times: Vec<Duration> = (0..runs.max(1))
+        .map(|_| {
+            let t = Instant::now();
+            last = black_box(f());
+            t.elapsed()
+        })
+        .collect();
+    (median(&mut times), last)
+}
+
+/// [`median_time`] in milliseconds, and what the last call returned.
+pub fn timed_median<T>(runs: usize, f: impl FnMut() -> T) -> (f64, T) {
+    let (time, last) = median_time(runs, f);
+    (ms(time), last)
+}
+
 /// Median wall-clock milliseconds of `runs` (at least 1) calls of `f`, after
 /// one untimed warm-up call.
 pub fn median_ms<T>(runs: usize, f: impl FnMut() -> T) -> f64 {
     timed_median(runs, f).0
-}
-
-/// [`median_ms`], and what the last call returned.
-pub fn timed_median<T>(runs: usize, mut f: impl FnMut() -> T) -> (f64, T) {
-    let mut last = black_box(f());
-    let mut times: Vec<f64> = (0..runs.max(1))
-        .map(|_| {
-            let t = Instant::now();
-            last = black_box(f());
-            t.elapsed().as_secs_f64() * 1e3
-        })
-        .collect();
-    times.sort_by(f64::total_cmp);
-    (times[times.len() / 2], last)
 }
 
 /// Run `f` and return its result with the most heap bytes that were live
@@ -205,6 +249,7 @@ mod tests {
     use crate::generate;
     use crate::kdtree::Node;
     use crate::render::Camera;
+    use crate::Mesh;
 
     fn standard_rays(mesh: &crate::Mesh, size: u32) -> Vec<Ray> {
         Camera::standard_view(mesh.bounds(), size, size)
@@ -215,7 +260,7 @@ mod tests {
     #[test]
     fn exact_tree_to_itself_is_exactly_one() {
         for mesh in [generate::icosphere(3), generate::random_soup(500, 3)] {
-            let exact = build_exact(&mesh, &BuildConfig::exact()).unwrap();
+            let exact = build_exact(&mesh, &BuildConfig::default()).unwrap();
             assert_eq!(sah_ratio(&exact, &exact), 1.0);
             let fast = Builder::new(BuildConfig::fast().with_threads(1))
                 .build(&mesh)
@@ -229,10 +274,13 @@ mod tests {
 
     #[test]
     fn correct_trees_have_no_mismatch() {
-        let mesh = generate::merged(&[
+        let mesh = Mesh::concat(&[
             &generate::icosphere(3),
-            &generate::transformed(&generate::random_soup(300, 5), 2.0, crate::Vec3::X).unwrap(),
-        ]);
+            &generate::random_soup(300, 5)
+                .transformed(2.0, crate::Vec3::X)
+                .unwrap(),
+        ])
+        .unwrap();
         let brute = BruteForce::new(&mesh);
         let mut rays = standard_rays(&mesh, 32);
         rays.extend(generate::rays_at(mesh.bounds(), 1000, 7));
@@ -240,7 +288,7 @@ mod tests {
             Builder::new(BuildConfig::fast().with_threads(1))
                 .build(&mesh)
                 .unwrap(),
-            build_exact(&mesh, &BuildConfig::exact()).unwrap(),
+            build_exact(&mesh, &BuildConfig::default()).unwrap(),
         ] {
             let m = hit_mismatch(&tree, &brute, &rays);
             assert_eq!(m.rays, rays.len());
@@ -355,10 +403,13 @@ mod tests {
     #[test]
     fn median_and_ratio() {
         let mut calls = 0;
-        let ms = median_ms(3, || calls += 1);
+        let t = median_ms(3, || calls += 1);
         assert_eq!(calls, 4, "one warm-up and three timed runs");
-        assert!(ms >= 0.0);
+        assert!(t >= 0.0);
         assert_eq!(ratio(0.0, 0.0), 1.0);
         assert_eq!(ratio(3.0, 2.0), 1.5);
+        assert_eq!(median(&mut [3.0, f64::NAN, 1.0, f64::NAN, 2.0]), 3.0);
+        assert_eq!(median(&mut [5, 1, 3]), 3);
+        assert_eq!(ms(Duration::from_micros(1500)), 1.5);
     }
 }

@@ -22,9 +22,9 @@ use glam::Vec3;
 use proptest::prelude::*;
 
 use crate::build::BuildConfig;
-use crate::generate::Rng;
 use crate::geometry::{Mesh, Ray};
 use crate::kdtree::{BruteForce, KdTree};
+use crate::rng::Rng;
 
 pub use crate::kdtree::{brute_force_intersect, brute_force_occluded};
 
@@ -223,7 +223,7 @@ pub fn build_config() -> impl Strategy<Value = BuildConfig> {
                     .with_threads(threads)
                     .with_bins(bins)
                     .with_skipping(skipping);
-                c.exact_threshold = exact;
+                c.sweep_threshold = exact;
                 c.max_leaf_prims = leaf;
                 c.empty_bonus = bonus;
                 c.cluster_factor = k;

@@ -6,11 +6,13 @@ mod common;
 
 use common::{assert_matches_brute_force, load_shared};
 use kdray::build::{BuildConfig, Builder};
-use kdray::generate::{icosphere, merged, rays_at};
+use kdray::generate::{icosphere, rays_at};
+use kdray::kdtree::Traceable;
 use kdray::kdtree::{brute_force_intersect, BruteForce};
-use kdray::render::{Camera, RenderSettings, Renderer, Scene, Traceable};
+use kdray::render::{Camera, RenderSettings, Renderer};
 use kdray::scene::animation::{frame_time, Animation, Deform, Deformer, Keyframes};
 use kdray::scene::demo;
+use kdray::scene::Scene;
 use kdray::{Mesh, Ray, Vec3};
 
 const FRAMES: usize = 5;
@@ -101,7 +103,7 @@ fn the_default_scene_traces_exactly_and_builds_its_static_tree_once() {
     let mut scene = demo::default_scene().unwrap();
     let builder = Builder::new(BuildConfig::default().with_threads(2));
     assert_eq!(scene.static_builds(), 0);
-    let camera = demo::default_camera(64, 48);
+    let camera = Camera::from_view(&demo::default_view(), 64, 48);
     let mut renderer = Renderer::new(RenderSettings::default(), 2).unwrap();
     for f in 0..FRAMES {
         scene.set_time(frame_time(f, FRAMES)).unwrap();
@@ -111,7 +113,7 @@ fn the_default_scene_traces_exactly_and_builds_its_static_tree_once() {
         // Both trees traced together answer as a loop over every triangle.
         let all = scene.scene().mesh();
         let mut rays = rays_at(all.bounds(), 600, 10 + f as u64);
-        rays.extend(demo::default_camera(40, 30).rays());
+        rays.extend(Camera::from_view(&demo::default_view(), 40, 30).rays());
         assert_matches_brute_force(
             &format!("default scene, frame {f}"),
             all,
@@ -135,12 +137,14 @@ fn the_default_scene_traces_exactly_and_builds_its_static_tree_once() {
 #[test]
 fn layers_number_static_triangles_first() {
     let a = icosphere(2);
-    let b = kdray::generate::transformed(&icosphere(2), 1.0, Vec3::new(0.5, 0.0, 0.0)).unwrap();
+    let b = icosphere(2)
+        .transformed(1.0, Vec3::new(0.5, 0.0, 0.0))
+        .unwrap();
     let builder = Builder::new(BuildConfig::default());
     let (ta, tb) = (builder.build(&a).unwrap(), builder.build(&b).unwrap());
-    let layers = kdray::render::Layers::new([&ta, &tb]);
+    let layers = kdray::kdtree::Layers::new([&ta, &tb]);
     assert_eq!(layers.prim_count(), a.len() + b.len());
-    let both = merged(&[&a, &b]);
+    let both = Mesh::concat(&[&a, &b]).unwrap();
     let rays = rays_for(&both, 3);
     assert_matches_brute_force("two overlapping spheres as layers", &both, &layers, &rays);
     // The packet form agrees with the single rays lane for lane.
@@ -178,7 +182,7 @@ fn the_instanced_crowd_traces_as_its_brute_force_and_renders_as_the_flattened_on
     let mut flat = demo::default_scene().unwrap();
     let mut inst = demo::default_scene_instanced().unwrap();
     assert_eq!(flat.scene().mesh().len(), inst.scene().mesh().len());
-    let camera = demo::default_camera(96, 72);
+    let camera = Camera::from_view(&demo::default_view(), 96, 72);
     let mut renderer = Renderer::new(RenderSettings::default(), 2).unwrap();
     for f in [0, 3] {
         let time = frame_time(f, FRAMES);

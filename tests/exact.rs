@@ -5,16 +5,12 @@
 mod common;
 
 use common::*;
-use kdray::build::exact_builder::clip_triangle;
-use kdray::build::exact_builder::events::{next_down, next_up};
-use kdray::build::split::{Params, Split};
 use kdray::build::{build_exact, BuildConfig, Builder};
 use kdray::generate::{self, Rng};
-use kdray::kdtree::Node;
 use kdray::{Aabb, Error, KdTree, Mesh, NodeTree, Ray, Vec3};
 
 fn exact(mesh: &Mesh) -> KdTree {
-    build_exact(mesh, &BuildConfig::exact()).unwrap()
+    build_exact(mesh, &BuildConfig::default()).unwrap()
 }
 
 fn check(what: &str, mesh: &Mesh, rays: &[Ray]) -> KdTree {
@@ -22,7 +18,7 @@ fn check(what: &str, mesh: &Mesh, rays: &[Ray]) -> KdTree {
     tree.validate(mesh)
         .unwrap_or_else(|e| panic!("{what}: {e}"));
     assert!(
-        tree.stats().max_depth <= BuildConfig::exact().max_depth_for(mesh.len()),
+        tree.stats().max_depth <= BuildConfig::default().max_depth_for(mesh.len()),
         "{what}: too deep"
     );
     assert_matches_brute_force(what, mesh, &tree, rays);
@@ -35,28 +31,6 @@ fn soup_mesh(tris: &[[Vec3; 3]]) -> Mesh {
         .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
         .collect();
     Mesh::new(positions, triangles).unwrap()
-}
-
-/// `n` triangles with corners on a coarse grid of quarter units, so that
-/// box bounds coincide often and many triangles lie flat in grid planes.
-fn grid_soup(n: usize, seed: u64) -> Mesh {
-    let mut r = Rng::new(seed);
-    let mut q = move || r.below(9) as f32 / 4.0;
-    let tris: Vec<[Vec3; 3]> = (0..n)
-        .map(|i| {
-            let a = Vec3::new(q(), q(), q());
-            let mut b = Vec3::new(q(), q(), q());
-            let mut c = Vec3::new(q(), q(), q());
-            if i % 3 == 0 {
-                // Flat on a random axis.
-                let axis = i % 9 / 3;
-                b[axis] = a[axis];
-                c[axis] = a[axis];
-            }
-            [a, b, c]
-        })
-        .collect();
-    soup_mesh(&tris)
 }
 
 // ---------------------------------------------------------------------------
@@ -74,12 +48,15 @@ fn shared_meshes_match_brute_force() {
 
 #[test]
 fn generated_scenes_match_brute_force() {
-    let tiny =
-        generate::transformed(&generate::random_soup(2000, 21), 1e-6, Vec3::splat(1e-6)).unwrap();
-    let huge =
-        generate::transformed(&generate::random_soup(2000, 22), 1e7, Vec3::splat(-5e6)).unwrap();
-    let far_small =
-        generate::transformed(&generate::random_soup(500, 23), 1.0, Vec3::splat(1e7)).unwrap();
+    let tiny = generate::random_soup(2000, 21)
+        .transformed(1e-6, Vec3::splat(1e-6))
+        .unwrap();
+    let huge = generate::random_soup(2000, 22)
+        .transformed(1e7, Vec3::splat(-5e6))
+        .unwrap();
+    let far_small = generate::random_soup(500, 23)
+        .transformed(1.0, Vec3::splat(1e7))
+        .unwrap();
     let scenes: Vec<(&str, Mesh)> = vec![
         ("soup", generate::random_soup(3000, 1)),
         ("big soup", generate::random_soup(30_000, 8)),
@@ -90,16 +67,17 @@ fn generated_scenes_match_brute_force() {
         ("needles", generate::needles(1000, 3)),
         ("planar", generate::planar_soup(2000, 4)),
         ("cube", generate::cube()),
-        ("grid soup", grid_soup(3000, 5)),
+        ("grid soup", generate::grid_soup(3000, 5)),
         ("1e-6 scale", tiny.clone()),
         ("1e7 scale", huge),
         ("1e7 offset", far_small),
         (
             "1e-6 and 1e7",
-            generate::merged(&[
+            Mesh::concat(&[
                 &tiny,
-                &generate::transformed(&generate::cube(), 1e7, Vec3::ZERO).unwrap(),
-            ]),
+                &generate::cube().transformed(1e7, Vec3::ZERO).unwrap(),
+            ])
+            .unwrap(),
         ),
         ("single", generate::random_soup(1, 6)),
     ];
@@ -124,9 +102,9 @@ fn thread_count_does_not_change_the_tree() {
     let mesh = load_shared("stanford-bunny.obj");
     let soup = generate::random_soup(25_000, 31);
     for mesh in [&mesh, &soup] {
-        let serial = build_exact(mesh, &BuildConfig::exact().with_threads(1)).unwrap();
+        let serial = build_exact(mesh, &BuildConfig::default().with_threads(1)).unwrap();
         for threads in [2, 3] {
-            let mut config = BuildConfig::exact().with_threads(threads);
+            let mut config = BuildConfig::default().with_threads(threads);
             config.serial_threshold = 0;
             let parallel = build_exact(mesh, &config).unwrap();
             assert!(parallel == serial, "{threads} threads built another tree");
@@ -143,16 +121,16 @@ fn edge_cases_and_errors() {
     assert!(tree == KdTree::empty());
     assert!(tree.intersect(&Ray::new(Vec3::ZERO, Vec3::X)).is_none());
     // A bad configuration is an error, not a panic.
-    let e = build_exact(&generate::cube(), &BuildConfig::exact().with_bins(0)).unwrap_err();
+    let e = build_exact(&generate::cube(), &BuildConfig::default().with_bins(0)).unwrap_err();
     assert!(matches!(e, Error::Config { .. }), "{e}");
     // The memory budget is honoured.
-    let config = BuildConfig::exact().with_memory_budget(Some(1000));
+    let config = BuildConfig::default().with_memory_budget(Some(1000));
     let e = build_exact(&generate::random_soup(1000, 1), &config).unwrap_err();
     assert!(matches!(e, Error::ResourceLimit { .. }), "{e}");
     // The depth cap holds.
     let mesh = generate::random_soup(5000, 3);
     for depth in [0, 1, 5] {
-        let mut config = BuildConfig::exact();
+        let mut config = BuildConfig::default();
         config.max_depth = Some(depth);
         let tree = build_exact(&mesh, &config).unwrap();
         tree.validate(&mesh).unwrap();
@@ -189,163 +167,6 @@ fn sah_is_never_worse_than_the_fast_builder() {
             f.sah_cost
         );
     }
-}
-
-/// The O(N^2) reference: per node, every candidate plane (every clipped box
-/// bound on every axis, and the planes one ulp inside the cell's faces) is
-/// counted against every primitive; same cost model,
-/// leaf rules, perfect splits and tie order (axis x, y, z; lower positions
-/// first; planar primitives left before right; strictly cheaper wins) as the
-/// sweep.
-struct BruteSah<'a> {
-    params: Params,
-    triangles: &'a [[Vec3; 3]],
-    nodes: Vec<Node>,
-    refs: Vec<u32>,
-}
-
-impl BruteSah<'_> {
-    fn build(mesh: &Mesh, config: &BuildConfig) -> NodeTree {
-        let triangles: Vec<[Vec3; 3]> = (0..mesh.len()).map(|i| mesh.triangle(i)).collect();
-        let mut b = BruteSah {
-            params: Params::new(config, mesh.len()),
-            triangles: &triangles,
-            nodes: vec![],
-            refs: vec![],
-        };
-        let prims: Vec<(u32, Aabb)> = (0..mesh.len())
-            .map(|i| (i as u32, mesh.triangle_bounds(i)))
-            .collect();
-        b.node(mesh.bounds(), prims, 0);
-        NodeTree::from_parts(b.nodes, b.refs, mesh.bounds(), mesh.len())
-    }
-
-    fn node(&mut self, cell: Aabb, prims: Vec<(u32, Aabb)>, depth: usize) {
-        let n = prims.len();
-        let mut best = (Split::INVALID, true);
-        if n > self.params.max_leaf_prims && depth < self.params.max_depth {
-            let inv_area = 1.0 / cell.surface_area();
-            for axis in 0..3 {
-                let mut positions: Vec<f32> = prims
-                    .iter()
-                    .flat_map(|(_, b)| [b.min[axis] + 0.0, b.max[axis] + 0.0])
-                    .collect();
-                // The planes one ulp inside the cell's faces too.
-                positions.extend([next_up(cell.min[axis]), next_down(cell.max[axis])]);
-                positions.sort_by(f32::total_cmp);
-                positions.dedup();
-                for pos in positions {
-                    let below = prims.iter().filter(|(_, b)| b.min[axis] < pos).count();
-                    let planar = prims
-                        .iter()
-                        .filter(|(_, b)| b.min[axis] == pos && b.max[axis] == pos)
-                        .count();
-                    let right = prims.iter().filter(|(_, b)| b.max[axis] > pos).count();
-                    let s = self.params.candidate(
-                        &cell,
-                        inv_area,
-                        axis,
-                        pos,
-                        (below + planar) as f32,
-                        right as f32,
-                    );
-                    if s.cost < best.0.cost {
-                        best = (s, true);
-                    }
-                    if planar > 0 {
-                        let s = self.params.candidate(
-                            &cell,
-                            inv_area,
-                            axis,
-                            pos,
-                            below as f32,
-                            (right + planar) as f32,
-                        );
-                        if s.cost < best.0.cost {
-                            best = (s, false);
-                        }
-                    }
-                }
-            }
-        }
-        let (split, planar_left) = best;
-        if !split.is_valid() || split.cost >= self.params.leaf_cost(n) {
-            let offset = self.refs.len() as u32;
-            let mut ids: Vec<u32> = prims.iter().map(|&(p, _)| p).collect();
-            ids.sort_unstable();
-            self.refs.extend(&ids);
-            self.nodes.push(Node::leaf(offset, n as u32));
-            return;
-        }
-        let (axis, pos) = (split.axis, split.pos);
-        let (lcell, rcell) = cell.split(axis, pos);
-        let (mut left, mut right) = (vec![], vec![]);
-        for &(p, b) in &prims {
-            let (lo, hi) = (b.min[axis], b.max[axis]);
-            let in_plane = lo == pos && hi == pos;
-            if lo < pos && hi > pos {
-                // Straddles: clip the triangle to each child.
-                let tri = &self.triangles[p as usize];
-                let lb = clip_triangle(tri, &lcell);
-                if !lb.is_empty() {
-                    left.push((p, lb));
-                }
-                let rb = clip_triangle(tri, &rcell);
-                if !rb.is_empty() {
-                    right.push((p, rb));
-                }
-            } else if lo < pos || (in_plane && planar_left) {
-                left.push((p, b));
-            } else {
-                right.push((p, b));
-            }
-        }
-        let me = self.nodes.len();
-        self.nodes.push(Node::leaf(0, 0));
-        self.node(lcell, left, depth + 1);
-        self.nodes[me] = Node::inner(axis, pos, self.nodes.len() as u32);
-        self.node(rcell, right, depth + 1);
-    }
-}
-
-#[test]
-fn sah_matches_the_brute_force_sah_builder() {
-    let config = BuildConfig::exact();
-    let mut worst: f64 = 0.0;
-    let (mut cases, mut same_tree) = (0, 0);
-    for n in (1..=200).step_by(7).chain([200]) {
-        for seed in 0..3u64 {
-            let mesh = match seed {
-                0 => generate::random_soup(n, 1000 + n as u64),
-                1 => grid_soup(n, 2000 + n as u64),
-                _ => generate::zero_area_mix(n, 3000 + n as u64),
-            };
-            let tree = build_exact(&mesh, &config).unwrap();
-            tree.validate(&mesh).unwrap();
-            let reference = BruteSah::build(&mesh, &config);
-            reference
-                .validate_with(mesh.len(), |i| mesh.triangle_bounds(i))
-                .unwrap();
-            let cost = config.cost_model();
-            let (e, b) = (
-                tree.node_tree().stats(&cost).sah_cost,
-                reference.stats(&cost).sah_cost,
-            );
-            let rel = (e - b).abs() / b.max(1e-12);
-            worst = worst.max(rel);
-            assert!(
-                rel <= 0.01,
-                "n {n} seed {seed}: sweep SAH {e}, brute force {b}"
-            );
-            cases += 1;
-            same_tree += (tree.node_tree() == &reference) as usize;
-        }
-    }
-    println!("{cases} soups: worst relative SAH difference {worst:e}; identical trees {same_tree}");
-    assert_eq!(
-        same_tree, cases,
-        "the sweep should find the same plane as the brute force at every node"
-    );
 }
 
 // ---------------------------------------------------------------------------
@@ -454,39 +275,6 @@ fn perfect_splits_reference_only_cells_the_triangle_crosses() {
 }
 
 #[test]
-fn clipped_boxes_hold_the_triangle_part_in_the_cell() {
-    // The triangle x + y + z = 1.2 (x, y, z >= 0) crosses the cell
-    // [0.3, 1]^3 in a small corner: x, y, z <= 0.6 there, while its box
-    // clipped to the cell is the whole cell.
-    let tri = [
-        Vec3::new(1.2, 0.0, 0.0),
-        Vec3::new(0.0, 1.2, 0.0),
-        Vec3::new(0.0, 0.0, 1.2),
-    ];
-    let cell = Aabb::new(Vec3::splat(0.3), Vec3::splat(1.0));
-    let b = clip_triangle(&tri, &cell);
-    assert_eq!(b.min, Vec3::splat(0.3), "{b:?}");
-    assert!(
-        b.max.cmpge(Vec3::splat(0.6)).all() && b.max.cmplt(Vec3::splat(0.6 + 1e-6)).all(),
-        "{b:?}"
-    );
-    let mut r = Rng::new(4);
-    for _ in 0..10_000 {
-        let (mut u, mut v) = (r.f32(), r.f32());
-        if u + v > 1.0 {
-            (u, v) = (1.0 - u, 1.0 - v);
-        }
-        let p = tri[0] + (tri[1] - tri[0]) * u + (tri[2] - tri[0]) * v;
-        if cell.contains(p) {
-            assert!(
-                b.grow(p) == b || (b.grow(p).extent() - b.extent()).max_element() < 1e-6,
-                "{p} outside {b:?}"
-            );
-        }
-    }
-}
-
-#[test]
 fn geometry_flat_on_the_scene_box_is_cut_into_a_thin_slab() {
     // A flat 16 x 16 grid of squares in z = 0, the top face of the scene box,
     // and a wall reaching down to z = -1 in one corner.
@@ -559,9 +347,13 @@ fn the_fast_builder_cuts_a_floor_off_the_objects_on_it() {
     // tree's SAH before the fast builder had them).
     let ball = generate::icosphere(4);
     for lift in [0.0, 0.5, 2.0] {
-        let a = generate::transformed(&ball, 0.8, Vec3::new(-1.0, 0.8 + lift, 0.0)).unwrap();
-        let b = generate::transformed(&ball, 0.5, Vec3::new(1.5, 0.5 + lift, 1.0)).unwrap();
-        let mesh = generate::merged(&[&floor(64, 4.0), &a, &b]);
+        let a = ball
+            .transformed(0.8, Vec3::new(-1.0, 0.8 + lift, 0.0))
+            .unwrap();
+        let b = ball
+            .transformed(0.5, Vec3::new(1.5, 0.5 + lift, 1.0))
+            .unwrap();
+        let mesh = Mesh::concat(&[&floor(64, 4.0), &a, &b]).unwrap();
         let exact_sah = exact(&mesh).stats().sah_cost;
         for config in [BuildConfig::fast(), BuildConfig::balanced()] {
             let tree = Builder::new(config.with_threads(2)).build(&mesh).unwrap();

@@ -6,11 +6,10 @@ mod common;
 use common::*;
 use kdray::build::{BuildConfig, Builder};
 use kdray::generate;
-use kdray::kdtree::packet::{LaneMask, PacketKernel, ALL_LANES, PACKET_LANES};
-use kdray::render::{
-    Camera, Frame, Material, RenderSettings, Renderer, Scene, SceneParts, Tracing,
-};
-use kdray::{Hit, KdTree, Ray, Vec3};
+use kdray::kdtree::packet::{LaneMask, ALL_LANES, PACKET_LANES};
+use kdray::render::{Camera, Frame, RenderSettings, Renderer, Tracing};
+use kdray::scene::{Material, Scene, SceneParts};
+use kdray::{Hit, KdTree, Mesh, Ray, Vec3};
 
 /// The same hit to the bit: triangle, `t`, `u` and `v`.
 fn same_bits(a: &Option<Hit>, b: &Option<Hit>) -> bool {
@@ -40,20 +39,6 @@ fn assert_packets_equal_single(
     for (rays, mask) in packets {
         let hits = tree.intersect_packet(rays, *mask);
         let occ = tree.occluded_packet(rays, *mask);
-        // The portable kernel answers exactly as the one picked at run time.
-        let portable = tree.intersect_packet_with(PacketKernel::Portable, rays, *mask);
-        assert!(
-            hits.hits
-                .iter()
-                .zip(&portable.hits)
-                .all(|(a, b)| same_bits(a, b)),
-            "{what}"
-        );
-        assert_eq!(
-            occ,
-            tree.occluded_packet_with(PacketKernel::Portable, rays, *mask),
-            "{what}"
-        );
         single += hits.single.count_ones();
         for (i, ray) in rays.iter().enumerate() {
             let on = mask & (1 << i) != 0;
@@ -219,7 +204,7 @@ fn packets_of_directions_of_extreme_size_equal_single_rays() {
     // or with components whose ratios underflow), as packets whose lanes
     // agree in signs and main axis: 4x4 origins across the grid's lattice,
     // a denormal before its first plane.
-    let mesh = generate::merged(&[&generate::cube(), &generate::axis_grid(4)]);
+    let mesh = Mesh::concat(&[&generate::cube(), &generate::axis_grid(4)]).unwrap();
     let tree = Builder::new(BuildConfig::default()).build(&mesh).unwrap();
     let dirs = [
         Vec3::new(f32::MAX, 1e-3, 2e-3),
@@ -360,7 +345,7 @@ fn mirror_scene() -> Scene {
         vec![[0, 2, 1], [0, 3, 2]],
     )
     .unwrap();
-    let mesh = generate::merged(&[&ball, &floor]);
+    let mesh = Mesh::concat(&[&ball, &floor]).unwrap();
     let mut triangle_materials = vec![1; ball.len()];
     triangle_materials.extend([0, 0]);
     let mirror = Material {
@@ -369,7 +354,7 @@ fn mirror_scene() -> Scene {
         ..Material::default()
     };
     let scene = Scene::from_parts(SceneParts {
-        normals: Some(kdray::render::derive_normals(&mesh, 60.0)),
+        normals: Some(kdray::scene::derive_normals(&mesh, 60.0)),
         mesh,
         materials: vec![Material::default(), mirror],
         triangle_materials,

@@ -48,7 +48,7 @@ fn bunny_at_extreme_scales_and_offsets() {
         ("scaled by 1e7", 1e7, Vec3::ZERO),
         ("translated by 1e6", 1.0, Vec3::splat(1e6)),
     ] {
-        let mesh = generate::transformed(&bunny, scale, offset).unwrap();
+        let mesh = bunny.transformed(scale, offset).unwrap();
         let mut rays = standard_rays(&mesh, 96);
         rays.extend(aimed(&mesh, 3000));
         check(what, &mesh, &rays);
@@ -95,10 +95,11 @@ fn geometry_in_split_planes() {
 fn degenerate_triangles() {
     let copies = generate::coincident(10_000);
     check("10,000 copies", &copies, &aimed(&copies, 2000));
-    let mixed = generate::merged(&[
+    let mixed = Mesh::concat(&[
         &generate::zero_area_mix(10_000, 3),
         &generate::random_soup(2_000, 4),
-    ]);
+    ])
+    .unwrap();
     check("zero-area mix", &mixed, &aimed(&mixed, 3000));
     let needles = generate::needles(3_000, 5);
     check("needles", &needles, &aimed(&needles, 3000));
@@ -106,7 +107,7 @@ fn degenerate_triangles() {
 
 #[test]
 fn degenerate_rays() {
-    let mesh = generate::merged(&[&generate::icosphere(3), &generate::axis_grid(4)]);
+    let mesh = Mesh::concat(&[&generate::icosphere(3), &generate::axis_grid(4)]).unwrap();
     let b = Builder::new(BuildConfig::default().with_threads(1));
     let tree = b.build(&mesh).unwrap();
     let mut rays = Vec::new();
@@ -215,7 +216,7 @@ fn directions_of_extreme_size() {
     // hits at denormal t off by more than traversal's widening; and (0,
     // 7e-40, 1e-38), whose infinite reciprocal made plane crossings
     // infinite or NaN. Every query now traces the ray's canonical form.
-    let mesh = generate::merged(&[&generate::cube(), &generate::axis_grid(4)]);
+    let mesh = Mesh::concat(&[&generate::cube(), &generate::axis_grid(4)]).unwrap();
     let big = [
         f32::MAX,
         -f32::MAX,

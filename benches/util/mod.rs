@@ -5,6 +5,7 @@
 use kdray::kdtree::BruteForce;
 #[allow(unused_imports)]
 pub use kdray::metrics::median_ms;
+use kdray::metrics::{PROTOCOL_DATA, PROTOCOL_MESHES};
 use kdray::{generate, KdTree, Mesh};
 
 /// True when the bench was asked for its quick mode (`-- --quick` or
@@ -15,33 +16,24 @@ pub fn quick() -> bool {
 
 /// The shared meshes, by file name, as `(name, mesh)`.
 pub fn shared_meshes() -> Vec<(String, Mesh)> {
-    [
-        "stanford-bunny.obj",
-        "spot/spot.obj",
-        "teapot.obj",
-        "suzanne.obj",
-        "cow.obj",
-        "fandisk.obj",
-        "cheburashka.obj",
-        "alligator.obj",
-    ]
-    .iter()
-    .filter_map(|name| {
-        let path = format!("../shared/data/{name}");
-        match kdray::scene::obj::load_mesh(&path) {
-            Ok(m) => Some((name.trim_end_matches(".obj").to_string(), m)),
-            Err(e) => {
-                eprintln!("skipping {path}: {e}");
-                None
+    PROTOCOL_MESHES
+        .iter()
+        .filter_map(|name| {
+            let path = format!("{PROTOCOL_DATA}/{name}");
+            match kdray::scene::obj::load_mesh(&path) {
+                Ok(m) => Some((name.trim_end_matches(".obj").to_string(), m)),
+                Err(e) => {
+                    eprintln!("skipping {path}: {e}");
+                    None
+                }
             }
-        }
-    })
-    .collect()
+        })
+        .collect()
 }
 
 /// The protocol's subdivided bunny: k = 2 gives `bunny-1M`, k = 3 `bunny-4M`.
 pub fn bunny(k: u32) -> Option<(String, Mesh)> {
-    let base = kdray::scene::obj::load_mesh("../shared/data/stanford-bunny.obj").ok()?;
+    let base = kdray::scene::obj::load_mesh(format!("{PROTOCOL_DATA}/stanford-bunny.obj")).ok()?;
     let name = match k {
         2 => "bunny-1M".to_string(),
         3 => "bunny-4M".to_string(),
@@ -66,6 +58,4 @@ pub fn check(name: &str, mesh: &Mesh, tree: &KdTree, rays: usize) {
 }
 
 /// The machine's hardware threads.
-pub fn nproc() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get())
-}
+pub use kdray::runtime::hardware_threads as nproc;

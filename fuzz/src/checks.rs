@@ -29,10 +29,11 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::OnceLock;
 
-use kdray::build::{build_exact, BuildConfig, Builder, MAX_BINS, MAX_THREADS};
+use kdray::build::{build_exact, BuildConfig, Builder, MAX_BINS};
 use kdray::kdtree::packet::{LaneMask, PACKET_LANES};
 use kdray::kdtree::BruteForce;
 use kdray::render::{Camera, RenderSettings, Renderer};
+use kdray::runtime::MAX_THREADS;
 use kdray::{Aabb, Error, Hit, KdTree, Mesh, Ray, Vec3};
 
 /// The most triangles a `build` input makes, so that every input runs in
@@ -275,7 +276,13 @@ fn read_config(input: &mut Input) -> BuildConfig {
     let mut config = match input.u8() % 3 {
         0 => BuildConfig::fast(),
         1 => BuildConfig::balanced(),
-        _ => BuildConfig::exact(),
+        // What the removed `BuildConfig::default()` preset was, so the corpus
+        // decodes to the configurations it was found with.
+        _ => {
+            let mut c = BuildConfig::fast().with_bins(256).with_skipping(false);
+            c.sweep_threshold = 256;
+            c
+        }
     };
     // One thread unless asked: a pool per input would dominate the run time.
     config.threads = 1;
@@ -288,10 +295,10 @@ fn read_config(input: &mut Input) -> BuildConfig {
         };
     }
     if set(1) {
-        config.cost_traversal = input.float();
+        config.cost.cost_traversal = input.float();
     }
     if set(2) {
-        config.cost_intersect = input.float();
+        config.cost.cost_intersect = input.float();
     }
     if set(3) {
         config.empty_bonus = input.float();
@@ -303,7 +310,7 @@ fn read_config(input: &mut Input) -> BuildConfig {
         config.skipping = !config.skipping;
     }
     if set(6) {
-        config.exact_threshold = input.u16() as usize % (MAX_BINS + 4);
+        config.sweep_threshold = input.u16() as usize % (MAX_BINS + 4);
     }
     if set(7) {
         config.max_leaf_prims = match input.u8() {
@@ -531,9 +538,10 @@ fn fixture() -> &'static Fixture {
         // Hostile geometry in and around the unit cube: a closed sphere,
         // squares in the planes x, y, z = i/4, a soup, coincident, zero-area
         // and needle triangles, and the cube itself.
-        let sphere =
-            generate::transformed(&generate::icosphere(2), 0.5, Vec3::splat(0.5)).expect("finite");
-        let mesh = generate::merged(&[
+        let sphere = generate::icosphere(2)
+            .transformed(0.5, Vec3::splat(0.5))
+            .expect("finite");
+        let mesh = Mesh::concat(&[
             &sphere,
             &generate::axis_grid(4),
             &generate::random_soup(150, 7),
@@ -541,7 +549,8 @@ fn fixture() -> &'static Fixture {
             &generate::zero_area_mix(24, 3),
             &generate::needles(16, 5),
             &generate::cube(),
-        ]);
+        ])
+        .expect("finite");
         let build = |config: BuildConfig| Builder::new(config).build(&mesh).expect("builds");
         let mut leafy = BuildConfig::balanced().with_threads(1);
         leafy.max_leaf_prims = 4;
@@ -551,7 +560,7 @@ fn fixture() -> &'static Fixture {
             ("balanced, 4 per leaf", build(leafy)),
             (
                 "exact",
-                build_exact(&mesh, &BuildConfig::exact().with_threads(1)).expect("builds"),
+                build_exact(&mesh, &BuildConfig::default().with_threads(1)).expect("builds"),
             ),
         ];
         for (what, tree) in &trees {

@@ -56,6 +56,9 @@
 //! # Ok::<(), kdray_runtime::Error>(())
 //! ```
 
+// Every `pub` item is part of the public face; the rest says `pub(crate)`.
+#![warn(unreachable_pub)]
+
 mod arena;
 mod counting;
 mod error;
@@ -75,6 +78,28 @@ use std::ops::Range;
 
 /// The most workers a [`WorkerPool`] may have.
 pub const MAX_THREADS: usize = 1024;
+
+/// The machine's hardware threads ([`std::thread::available_parallelism`],
+/// 1 if that is unknown).
+pub fn hardware_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, usize::from)
+}
+
+/// The worker count a `threads` setting means: `0` is every hardware thread
+/// ([`hardware_threads`], at most [`MAX_THREADS`]); any other count is
+/// itself (checked against [`MAX_THREADS`] where a pool is made).
+///
+/// ```
+/// use kdray_runtime::{hardware_threads, resolve_threads};
+/// assert_eq!(resolve_threads(3), 3);
+/// assert_eq!(resolve_threads(0), hardware_threads().min(kdray_runtime::MAX_THREADS));
+/// ```
+pub fn resolve_threads(threads: usize) -> usize {
+    match threads {
+        0 => hardware_threads().min(MAX_THREADS),
+        n => n,
+    }
+}
 
 /// Part `index` of the equal, contiguous partition of `0..len` into `parts`
 /// ranges: the ranges follow each other in order, cover `0..len` exactly, and

@@ -59,7 +59,7 @@ use parking_lot::{Condvar, Mutex, MutexGuard};
 
 use crate::latch::CountLatch;
 use crate::tasks::{TaskContext, TaskPool};
-use crate::{reentry, sleep, slice_range, Error, MAX_THREADS};
+use crate::{reentry, resolve_threads, sleep, slice_range, Error, MAX_THREADS};
 
 /// The most workers whose [`map_reduce`](WorkerPool::map_reduce) results are
 /// kept on the caller's stack instead of in a heap `Vec`.
@@ -184,18 +184,13 @@ impl WorkerPool {
     /// [`Error::ThreadCount`] if `threads > MAX_THREADS`; [`Error::Spawn`] if a
     /// thread cannot be started (the threads already started are joined).
     pub fn new(threads: usize) -> Result<WorkerPool, Error> {
-        let threads = match threads {
-            0 => std::thread::available_parallelism()
-                .map_or(1, usize::from)
-                .min(MAX_THREADS),
-            n if n > MAX_THREADS => {
-                return Err(Error::ThreadCount {
-                    requested: n,
-                    max: MAX_THREADS,
-                });
-            }
-            n => n,
-        };
+        if threads > MAX_THREADS {
+            return Err(Error::ThreadCount {
+                requested: threads,
+                max: MAX_THREADS,
+            });
+        }
+        let threads = resolve_threads(threads);
         let shared = Arc::new(Shared {
             id: reentry::next_pool_id(),
             slot: Mutex::new(Slot {

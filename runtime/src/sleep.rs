@@ -27,7 +27,7 @@ const SPIN_ROUNDS: u32 = 7;
 /// Whether the waits of a pool of `threads` workers should spin before they
 /// park: only when every worker can have a hardware thread of its own.
 pub(crate) fn should_spin(threads: usize) -> bool {
-    threads <= std::thread::available_parallelism().map_or(1, usize::from)
+    threads <= crate::hardware_threads()
 }
 
 /// Spins with exponential backoff, without yielding, until `ready` returns

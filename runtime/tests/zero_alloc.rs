@@ -5,55 +5,14 @@
 //! Its own test binary (`harness = false`), so no test-harness thread
 //! allocates while a frame is counted.
 
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::ops::Range;
-use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, Ordering};
 
-use kdray_runtime::{ChunkPool, ChunkStack, TaskContext, TaskPool, WorkerPool};
+use kdray_runtime::{ChunkPool, ChunkStack, CountingAllocator, TaskContext, TaskPool, WorkerPool};
 
-/// Counts allocations (on every thread) while `COUNTING` is set.
-struct CountingAllocator;
-
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: every method forwards to the system allocator with the caller's
-// arguments unchanged, so `System`'s guarantees hold; counting touches only
-// atomics.
-unsafe impl GlobalAlloc for CountingAllocator {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged; the caller upholds `alloc`'s contract.
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged; the caller upholds the contract.
-        unsafe { System.alloc_zeroed(layout) }
-    }
-
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged; `ptr` came from this allocator, which
-        // is `System` underneath.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged; `ptr` came from `System`.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
+/// Counts every allocation, on every thread: the runtime's own counter.
 #[global_allocator]
-static GLOBAL: CountingAllocator = CountingAllocator;
+static GLOBAL: CountingAllocator = CountingAllocator::new();
 
 /// Per-worker arenas, as a builder keeps them.
 struct WorkerMemory {
@@ -138,14 +97,8 @@ fn chunk_counts(memory: &parking_lot::Mutex<WorkerMemory>) -> (usize, usize) {
 
 fn main() {
     // The counter sees allocations (so a zero below means something).
-    COUNTING.store(true, Ordering::SeqCst);
-    let probe = std::hint::black_box(Box::new(1u64));
-    COUNTING.store(false, Ordering::SeqCst);
-    drop(probe);
-    assert!(
-        ALLOCATIONS.swap(0, Ordering::SeqCst) >= 1,
-        "the counting allocator counts nothing"
-    );
+    let seen = GLOBAL.allocations_during(|| drop(std::hint::black_box(Box::new(1u64))));
+    assert!(seen >= 1, "the counting allocator counts nothing");
 
     let values: Vec<f32> = (0..200_000).map(|i| (i % 1000) as f32 * 0.5).collect();
     let mut failures = 0;
@@ -167,11 +120,10 @@ fn main() {
 
         // Later frames must not.
         for round in 0..5 {
-            ALLOCATIONS.store(0, Ordering::SeqCst);
-            COUNTING.store(true, Ordering::SeqCst);
-            let checksum = frame(&pool, &tasks, &memory, &values);
-            COUNTING.store(false, Ordering::SeqCst);
-            let allocations = ALLOCATIONS.load(Ordering::SeqCst);
+            let mut checksum = 0;
+            let allocations = GLOBAL.allocations_during(|| {
+                checksum = frame(&pool, &tasks, &memory, &values);
+            });
             assert_eq!(checksum, first);
             let after: Vec<(usize, usize)> = memory.iter().map(chunk_counts).collect();
             assert_eq!(after, chunks, "a same-sized frame added a chunk");

@@ -15,7 +15,7 @@ use crate::geometry::Aabb;
 
 /// The stride of adaptive skipping for a node of `n` primitives.
 #[inline]
-pub fn skip_stride(n: usize) -> usize {
+pub(super) fn skip_stride(n: usize) -> usize {
     if n < 100 {
         1
     } else {
@@ -55,7 +55,7 @@ impl FaceCounts {
 /// Find the best split of a node by min-max binning on all three axes.
 /// `counts` is scratch of at least `6 * bins` entries. Returns an invalid
 /// split when no plane lies strictly inside the cell.
-pub fn find_split_binned(
+pub(super) fn find_split_binned(
     params: &Params,
     boxes: &PrimBoxes,
     prims: &[u32],

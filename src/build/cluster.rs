@@ -15,7 +15,7 @@ use crate::geometry::Aabb;
 /// The clustering of one frame: the axis, and the plane positions between
 /// consecutive regions (strictly increasing, strictly inside the scene box).
 #[derive(Clone, Debug, Default)]
-pub struct Clusters {
+pub(super) struct Clusters {
     /// The axis every clustering plane is on.
     pub axis: usize,
     /// `planes[j]` separates region `j` from region `j + 1`.
@@ -24,12 +24,12 @@ pub struct Clusters {
 
 impl Clusters {
     /// How many regions there are.
-    pub fn regions(&self) -> usize {
+    pub(super) fn regions(&self) -> usize {
         self.planes.len() + 1
     }
 
     /// The cell of region `j` within the scene box.
-    pub fn cell(&self, scene: &Aabb, j: usize) -> Aabb {
+    pub(super) fn cell(&self, scene: &Aabb, j: usize) -> Aabb {
         let mut c = *scene;
         if j > 0 {
             c.min[self.axis] = self.planes[j - 1];
@@ -44,7 +44,7 @@ impl Clusters {
     /// region `j`: exactly the primitives the top splits send there (left of
     /// a plane when `lo < p` or it lies in the plane, right when `hi > p`).
     #[inline]
-    pub fn contains(&self, j: usize, lo: f32, hi: f32) -> bool {
+    pub(super) fn contains(&self, j: usize, lo: f32, hi: f32) -> bool {
         let right_of_lower = j == 0 || hi > self.planes[j - 1];
         let left_of_upper = j == self.planes.len() || {
             let p = self.planes[j];
@@ -56,7 +56,7 @@ impl Clusters {
 
 /// Add the min-bins and max-bins of primitives `range` along `axis` of
 /// `scene` to `counts` (`2 * bins` entries: min-bins then max-bins).
-pub fn bin_slice(
+pub(super) fn bin_slice(
     boxes: &PrimBoxes,
     range: std::ops::Range<usize>,
     scene: &Aabb,
@@ -84,7 +84,7 @@ pub fn bin_slice(
 /// `scene`: region boundaries at the quantiles of the min-bin counts, each a
 /// bin boundary strictly inside the box; a boundary that would not advance
 /// is dropped, so a degenerate scene gets fewer regions.
-pub fn choose_planes(
+pub(super) fn choose_planes(
     counts: &[u32],
     scene: &Aabb,
     axis: usize,

@@ -1,50 +1,26 @@
 //! `BuildConfig`: every knob of the builders, with the paper's defaults.
 
+use kdray_runtime::MAX_THREADS;
+
+use crate::geometry::CostModel;
 use crate::Error;
 
-/// The costs of the surface area heuristic.
-#[derive(Clone, Copy, Debug, PartialEq)]
-#[non_exhaustive]
-pub struct CostModel {
-    /// Cost of one traversal step (default 1).
-    pub cost_traversal: f32,
-    /// Cost of one primitive intersection (default 1.5).
-    pub cost_intersect: f32,
-}
-
-impl Default for CostModel {
-    fn default() -> Self {
-        CostModel {
-            cost_traversal: 1.0,
-            cost_intersect: 1.5,
-        }
-    }
-}
-
-impl CostModel {
-    /// A cost model from its two costs.
-    pub const fn new(cost_traversal: f32, cost_intersect: f32) -> CostModel {
-        CostModel {
-            cost_traversal,
-            cost_intersect,
-        }
-    }
-}
-
 /// Every knob of the kd-tree builders. Start from a preset
-/// ([`BuildConfig::fast`], [`BuildConfig::balanced`], [`BuildConfig::exact`]
-/// or `Default`, which is `fast`) and change fields or use the setters.
+/// ([`BuildConfig::fast`], [`BuildConfig::balanced`], or `Default`, which
+/// is `fast`) and change fields or use the setters.
 /// [`BuildConfig::validate`] rejects values out of range; every builder calls
-/// it first.
+/// it first. [`build_exact`](super::build_exact) reads the cost model, the
+/// leaf rules, the thread count, `serial_threshold`, `task_pool_capacity`
+/// and the memory budget; the binning knobs are the fast builder's alone.
 #[derive(Clone, Debug, PartialEq)]
 #[non_exhaustive]
 pub struct BuildConfig {
-    /// Worker threads; 0 means all the machine has (default 0). At most 1024.
+    /// Worker threads; 0 means all the machine has (default 0). At most
+    /// [`MAX_THREADS`](crate::runtime::MAX_THREADS).
     pub threads: usize,
-    /// Cost of a traversal step in the SAH (default 1).
-    pub cost_traversal: f32,
-    /// Cost of a primitive intersection in the SAH (default 1.5).
-    pub cost_intersect: f32,
+    /// The SAH costs (default [`CostModel::PAPER`]: `C_trav` = 1,
+    /// `C_isect` = 1.5).
+    pub cost: CostModel,
     /// Fraction of the split cost waived when one side is empty, as in pbrt
     /// (default 0.5; 0 turns it off; must be in `[0, 1)`).
     pub empty_bonus: f32,
@@ -55,7 +31,7 @@ pub struct BuildConfig {
     pub skipping: bool,
     /// Nodes with at most this many primitives get an exact SAH sweep over
     /// every box boundary instead of bins (default 32, the bin count).
-    pub exact_threshold: usize,
+    pub sweep_threshold: usize,
     /// A node with at most this many primitives becomes a leaf (default 1).
     pub max_leaf_prims: usize,
     /// Deepest leaf; `None` means `8 + 1.3 * log2 N` (default). Never more
@@ -85,8 +61,6 @@ impl Default for BuildConfig {
     }
 }
 
-/// The most threads a build may ask for.
-pub const MAX_THREADS: usize = 1024;
 /// The most bins a build may ask for.
 pub const MAX_BINS: usize = 4096;
 
@@ -96,12 +70,11 @@ impl BuildConfig {
     pub const fn fast() -> BuildConfig {
         BuildConfig {
             threads: 0,
-            cost_traversal: 1.0,
-            cost_intersect: 1.5,
+            cost: CostModel::PAPER,
             empty_bonus: 0.5,
             bins: 32,
             skipping: true,
-            exact_threshold: 32,
+            sweep_threshold: 32,
             max_leaf_prims: 1,
             max_depth: None,
             cluster_bins_per_thread: 512,
@@ -119,17 +92,7 @@ impl BuildConfig {
         let mut c = Self::fast();
         c.bins = 64;
         c.skipping = false;
-        c.exact_threshold = 128;
-        c
-    }
-
-    /// Settings for the exact O(N log N) builder (`build_exact`); with the
-    /// binned builder it means many bins and no skipping.
-    pub const fn exact() -> BuildConfig {
-        let mut c = Self::fast();
-        c.bins = 256;
-        c.skipping = false;
-        c.exact_threshold = 256;
+        c.sweep_threshold = 128;
         c
     }
 
@@ -163,11 +126,6 @@ impl BuildConfig {
         self
     }
 
-    /// The SAH costs as a [`CostModel`].
-    pub fn cost_model(&self) -> CostModel {
-        CostModel::new(self.cost_traversal, self.cost_intersect)
-    }
-
     /// The depth cap for a mesh of `n` primitives.
     pub fn max_depth_for(&self, n: usize) -> usize {
         let d = self
@@ -185,16 +143,16 @@ impl BuildConfig {
                 format!("{} is more than {MAX_THREADS}", self.threads),
             );
         }
-        if !(self.cost_traversal.is_finite() && self.cost_traversal >= 0.0) {
+        if !(self.cost.cost_traversal.is_finite() && self.cost.cost_traversal >= 0.0) {
             return bad(
-                "cost_traversal",
-                format!("{} is not a finite cost >= 0", self.cost_traversal),
+                "cost.cost_traversal",
+                format!("{} is not a finite cost >= 0", self.cost.cost_traversal),
             );
         }
-        if !(self.cost_intersect.is_finite() && self.cost_intersect > 0.0) {
+        if !(self.cost.cost_intersect.is_finite() && self.cost.cost_intersect > 0.0) {
             return bad(
-                "cost_intersect",
-                format!("{} is not a finite cost > 0", self.cost_intersect),
+                "cost.cost_intersect",
+                format!("{} is not a finite cost > 0", self.cost.cost_intersect),
             );
         }
         if !(self.empty_bonus >= 0.0 && self.empty_bonus < 1.0) {
@@ -206,10 +164,10 @@ impl BuildConfig {
         if !(2..=MAX_BINS).contains(&self.bins) {
             return bad("bins", format!("{} is not in 2..={MAX_BINS}", self.bins));
         }
-        if self.exact_threshold > MAX_BINS {
+        if self.sweep_threshold > MAX_BINS {
             return bad(
-                "exact_threshold",
-                format!("{} is more than {MAX_BINS}", self.exact_threshold),
+                "sweep_threshold",
+                format!("{} is more than {MAX_BINS}", self.sweep_threshold),
             );
         }
         if self.max_leaf_prims == 0 || self.max_leaf_prims > 1 << 20 {
@@ -262,17 +220,16 @@ mod tests {
     fn out_of_range_values_are_errors() {
         assert!(BuildConfig::default().validate().is_ok());
         assert!(BuildConfig::balanced().validate().is_ok());
-        assert!(BuildConfig::exact().validate().is_ok());
         for c in [
             BuildConfig::default().with_bins(0),
             BuildConfig::default().with_bins(4097),
             BuildConfig::default().with_threads(1025),
             BuildConfig {
-                cost_intersect: -1.0,
+                cost: CostModel::new(1.0, -1.0),
                 ..BuildConfig::default()
             },
             BuildConfig {
-                cost_traversal: f32::NAN,
+                cost: CostModel::new(f32::NAN, 1.5),
                 ..BuildConfig::default()
             },
             BuildConfig {

@@ -9,14 +9,14 @@ use crate::Error;
 
 /// Bytes charged against a budget, shared by every worker of a build.
 #[derive(Debug)]
-pub struct MemoryMeter {
+pub(super) struct MemoryMeter {
     limit: usize,
     used: AtomicUsize,
 }
 
 impl MemoryMeter {
     /// A meter for `budget` bytes (`None`: unlimited).
-    pub fn new(budget: Option<usize>) -> MemoryMeter {
+    pub(super) fn new(budget: Option<usize>) -> MemoryMeter {
         MemoryMeter {
             limit: budget.unwrap_or(usize::MAX),
             used: AtomicUsize::new(0),
@@ -24,7 +24,7 @@ impl MemoryMeter {
     }
 
     /// Charge `bytes` more; fails once the total passes the budget.
-    pub fn charge(&self, bytes: usize) -> Result<(), Error> {
+    pub(super) fn charge(&self, bytes: usize) -> Result<(), Error> {
         let before = self.used.fetch_add(bytes, Ordering::Relaxed);
         let total = before.saturating_add(bytes);
         if total > self.limit {
@@ -36,28 +36,18 @@ impl MemoryMeter {
         }
         Ok(())
     }
-
-    /// Bytes charged so far.
-    pub fn used(&self) -> usize {
-        self.used.load(Ordering::Relaxed)
-    }
-
-    /// True when there is no budget (charging can never fail).
-    pub fn is_unlimited(&self) -> bool {
-        self.limit == usize::MAX
-    }
 }
 
 /// Charges a workspace's growth to a meter, checked every so many nodes.
 #[derive(Debug)]
-pub struct Charged<'a> {
+pub(super) struct Charged<'a> {
     meter: &'a MemoryMeter,
     charged: usize,
 }
 
 impl<'a> Charged<'a> {
     /// Start charging from `bytes` already held (charged now).
-    pub fn new(meter: &'a MemoryMeter, bytes: usize) -> Result<Charged<'a>, Error> {
+    pub(super) fn new(meter: &'a MemoryMeter, bytes: usize) -> Result<Charged<'a>, Error> {
         meter.charge(bytes)?;
         Ok(Charged {
             meter,
@@ -66,7 +56,7 @@ impl<'a> Charged<'a> {
     }
 
     /// Go on charging a workspace whose `bytes` are charged already.
-    pub fn resume(meter: &'a MemoryMeter, bytes: usize) -> Charged<'a> {
+    pub(super) fn resume(meter: &'a MemoryMeter, bytes: usize) -> Charged<'a> {
         Charged {
             meter,
             charged: bytes,
@@ -75,7 +65,7 @@ impl<'a> Charged<'a> {
 
     /// The workspace now holds `bytes`: charge the growth.
     #[inline]
-    pub fn update(&mut self, bytes: usize) -> Result<(), Error> {
+    pub(super) fn update(&mut self, bytes: usize) -> Result<(), Error> {
         if bytes > self.charged {
             self.meter.charge(bytes - self.charged)?;
             self.charged = bytes;
@@ -96,7 +86,7 @@ impl<'a> Charged<'a> {
 /// stacks' high-water marks swing by a third. Memory grown to one frame's
 /// size grows again at the next larger frame; half again as much covers the
 /// swing of such scenes, and it grows again only when a frame passes that.
-pub fn grow_to(have: usize, need: usize) -> Option<usize> {
+pub(super) fn grow_to(have: usize, need: usize) -> Option<usize> {
     (need > have).then(|| need.saturating_add(need / 2))
 }
 
@@ -106,7 +96,7 @@ pub fn grow_to(have: usize, need: usize) -> Option<usize> {
 /// own nodes or references (see [`grow_to`]), or half again as much as
 /// `need` if that passes it. A rebuild within the builder's room then
 /// allocates nothing in the tree either.
-pub fn reserve_in_tree<T>(v: &mut Vec<T>, need: usize, kept: usize) {
+pub(super) fn reserve_in_tree<T>(v: &mut Vec<T>, need: usize, kept: usize) {
     let room = if v.capacity() == 0 {
         need
     } else {

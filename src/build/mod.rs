@@ -11,19 +11,20 @@
 //! assert_eq!(tree.stats().prims, 1);
 //! ```
 
-pub mod binning;
+mod binning;
 mod cluster;
 mod config;
-pub mod exact;
-pub mod exact_builder;
 mod memory;
 mod parallel;
-pub use exact_builder::build_exact;
-pub mod prims;
-pub mod split;
-pub mod subtree;
+mod prims;
+mod split;
+mod subtree;
+mod sweep;
+mod wald_havran;
 
-pub use config::{BuildConfig, CostModel, MAX_BINS, MAX_THREADS};
+pub use crate::geometry::CostModel;
+pub use config::{BuildConfig, MAX_BINS};
+pub use wald_havran::build_exact;
 
 use std::sync::Arc;
 
@@ -84,7 +85,7 @@ impl SerialMemory {
     fn recycle(&mut self, params: &Params) -> Result<(), Error> {
         self.chunks.prepare(self.ws.made(), 1)?;
         let peak = self.ws.stack_peak();
-        self.ws.reset(params.bins, params.exact_threshold, peak)
+        self.ws.reset(params.bins, params.sweep_threshold, peak)
     }
 }
 
@@ -346,13 +347,8 @@ impl State {
     /// asks for more than one thread; `None` for one thread.
     fn pool(&mut self, config: &BuildConfig) -> Result<Option<&Arc<WorkerPool>>, Error> {
         if self.pool.is_none() {
-            let threads = if config.threads == 0 {
-                std::thread::available_parallelism().map_or(1, |n| n.get())
-            } else {
-                config.threads
-            };
-            if threads > 1 {
-                self.pool = Some(Arc::new(WorkerPool::new(threads)?));
+            if kdray_runtime::resolve_threads(config.threads) > 1 {
+                self.pool = Some(Arc::new(WorkerPool::new(config.threads)?));
             }
         }
         Ok(self.pool.as_ref())

@@ -272,7 +272,7 @@ impl ParallelState {
         for w in &mut self.workers {
             w.get_mut()
                 .ws
-                .reset(config.bins, config.exact_threshold, stack_peak)?;
+                .reset(config.bins, config.sweep_threshold, stack_peak)?;
         }
         let offers = self.offers.get_mut();
         let offered = offers.prims.len();

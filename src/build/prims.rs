@@ -5,7 +5,7 @@ use crate::geometry::Aabb;
 
 /// The boxes of all primitives, one array per coordinate.
 #[derive(Clone, Debug, Default)]
-pub struct PrimBoxes {
+pub(super) struct PrimBoxes {
     /// Lower corners, per axis.
     pub min: [Vec<f32>; 3],
     /// Upper corners, per axis.
@@ -15,19 +15,13 @@ pub struct PrimBoxes {
 impl PrimBoxes {
     /// Number of primitives.
     #[inline]
-    pub fn len(&self) -> usize {
+    pub(super) fn len(&self) -> usize {
         self.min[0].len()
-    }
-
-    /// True when there is no primitive.
-    #[inline]
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
     }
 
     /// Resize every array to `n` (keeping capacity, so a rebuild of the same
     /// size allocates nothing).
-    pub fn resize(&mut self, n: usize) {
+    pub(super) fn resize(&mut self, n: usize) {
         for a in self.min.iter_mut().chain(self.max.iter_mut()) {
             a.resize(n, 0.0);
         }
@@ -35,7 +29,7 @@ impl PrimBoxes {
 
     /// The box of primitive `i`.
     #[inline]
-    pub fn get(&self, i: usize) -> Aabb {
+    pub(super) fn get(&self, i: usize) -> Aabb {
         Aabb::new(
             glam::Vec3::new(self.min[0][i], self.min[1][i], self.min[2][i]),
             glam::Vec3::new(self.max[0][i], self.max[1][i], self.max[2][i]),
@@ -44,7 +38,7 @@ impl PrimBoxes {
 
     /// Store the box of primitive `i`.
     #[inline]
-    pub fn set(&mut self, i: usize, b: Aabb) {
+    pub(super) fn set(&mut self, i: usize, b: Aabb) {
         for a in 0..3 {
             self.min[a][i] = b.min[a];
             self.max[a][i] = b.max[a];
@@ -52,7 +46,7 @@ impl PrimBoxes {
     }
 
     /// Fill the boxes from a bounds function, serially; returns the union.
-    pub fn fill(&mut self, n: usize, mut bounds: impl FnMut(usize) -> Aabb) -> Aabb {
+    pub(super) fn fill(&mut self, n: usize, mut bounds: impl FnMut(usize) -> Aabb) -> Aabb {
         self.resize(n);
         let mut scene = Aabb::EMPTY;
         for i in 0..n {
@@ -61,14 +55,5 @@ impl PrimBoxes {
             scene = scene.union(b);
         }
         scene
-    }
-
-    /// Heap bytes held.
-    pub fn capacity_bytes(&self) -> usize {
-        self.min
-            .iter()
-            .chain(self.max.iter())
-            .map(|a| a.capacity() * 4)
-            .sum()
     }
 }

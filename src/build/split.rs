@@ -1,6 +1,6 @@
 //! The split heuristic's common parts and the splitting pass (paper, 3.5).
 //!
-//! A heuristic (binned or exact) finds a [`Split`]; the recursion decides
+//! A heuristic (binned, or the exact sweep) finds a [`Split`]; the recursion decides
 //! what to do with it; [`split_prims`] then writes the children's index
 //! lists in one pass, computing their tight geometry boxes on the way, and
 //! moves the plane into the empty space between them when there is some.
@@ -13,11 +13,11 @@
 
 use super::config::BuildConfig;
 use super::prims::PrimBoxes;
-use crate::geometry::Aabb;
+use crate::geometry::{Aabb, CostModel};
 
 /// A candidate plane and its SAH cost. An invalid split has infinite cost.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Split {
+pub(super) struct Split {
     /// 0, 1 or 2.
     pub axis: usize,
     /// Plane position.
@@ -28,7 +28,7 @@ pub struct Split {
 
 impl Split {
     /// No split at all.
-    pub const INVALID: Split = Split {
+    pub(super) const INVALID: Split = Split {
         axis: 0,
         pos: 0.0,
         cost: f32::INFINITY,
@@ -36,13 +36,13 @@ impl Split {
 
     /// True when this is a real candidate.
     #[inline]
-    pub fn is_valid(&self) -> bool {
+    pub(super) fn is_valid(&self) -> bool {
         self.cost < f32::INFINITY
     }
 
     /// Keep `other` when it is cheaper.
     #[inline]
-    pub fn keep_better(&mut self, other: Split) {
+    pub(super) fn keep_better(&mut self, other: Split) {
         if other.cost < self.cost {
             *self = other;
         }
@@ -51,11 +51,9 @@ impl Split {
 
 /// The builder's settings in the form the hot loops read.
 #[derive(Clone, Copy, Debug)]
-pub struct Params {
-    /// Cost of a traversal step.
-    pub cost_traversal: f32,
-    /// Cost of an intersection.
-    pub cost_intersect: f32,
+pub(super) struct Params {
+    /// The SAH costs.
+    pub cost: CostModel,
     /// Multiplier of the intersection term when a side is empty.
     pub empty_factor: f32,
     /// Bins per axis.
@@ -63,7 +61,7 @@ pub struct Params {
     /// Adaptive skipping on.
     pub skipping: bool,
     /// Exact SAH at or below this many primitives.
-    pub exact_threshold: usize,
+    pub sweep_threshold: usize,
     /// Leaf at or below this many primitives.
     pub max_leaf_prims: usize,
     /// Deepest leaf.
@@ -72,14 +70,13 @@ pub struct Params {
 
 impl Params {
     /// Settings for a build of `n` primitives.
-    pub fn new(config: &BuildConfig, n: usize) -> Params {
+    pub(super) fn new(config: &BuildConfig, n: usize) -> Params {
         Params {
-            cost_traversal: config.cost_traversal,
-            cost_intersect: config.cost_intersect,
+            cost: config.cost,
             empty_factor: 1.0 - config.empty_bonus,
             bins: config.bins,
             skipping: config.skipping,
-            exact_threshold: config.exact_threshold,
+            sweep_threshold: config.sweep_threshold,
             max_leaf_prims: config.max_leaf_prims,
             max_depth: config.max_depth_for(n),
         }
@@ -87,14 +84,14 @@ impl Params {
 
     /// Cost of making a leaf of `n` primitives.
     #[inline]
-    pub fn leaf_cost(&self, n: usize) -> f32 {
-        self.cost_intersect * n as f32
+    pub(super) fn leaf_cost(&self, n: usize) -> f32 {
+        self.cost.leaf_cost(n)
     }
 
     /// The split at `pos` on `axis` with `left` and `right` primitives, or
     /// an invalid split when the plane is not strictly inside the cell.
     #[inline]
-    pub fn candidate(
+    pub(super) fn candidate(
         &self,
         cell: &Aabb,
         inv_area: f32,
@@ -117,7 +114,7 @@ impl Params {
 /// SAH cost of splitting `cell` at `pos` on `axis` into `left` and `right`
 /// primitives; `inv_area` is `1 / cell.surface_area()`.
 #[inline]
-pub fn sah_cost(
+pub(super) fn sah_cost(
     p: &Params,
     cell: &Aabb,
     inv_area: f32,
@@ -144,12 +141,12 @@ pub fn sah_cost(
     } else {
         1.0
     };
-    p.cost_traversal + p.cost_intersect * factor * (al * left + ar * right) * inv_area
+    p.cost.cost_traversal + p.cost.cost_intersect * factor * (al * left + ar * right) * inv_area
 }
 
 /// What the splitting pass found.
 #[derive(Clone, Copy, Debug)]
-pub struct Partition {
+pub(super) struct Partition {
     /// The plane, possibly moved into empty space.
     pub pos: f32,
     /// Primitives written left.
@@ -166,7 +163,7 @@ pub struct Partition {
 /// writing left indices to `left_out` and right ones to `right_out` (each at
 /// least `prims.len()` long), and compute both children's geometry boxes.
 /// Then move the plane to the SAH-better end of any empty gap between them.
-pub fn split_prims(
+pub(super) fn split_prims(
     params: &Params,
     boxes: &PrimBoxes,
     prims: &[u32],

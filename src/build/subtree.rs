@@ -18,18 +18,18 @@ use std::sync::Arc;
 use kdray_runtime::{ChunkPool, ChunkReserve, ChunkStack, Span};
 
 use super::binning::find_split_binned;
-use super::exact::{find_split_exact, ExactScratch};
 use super::memory::{grow_to, Charged};
 use super::prims::PrimBoxes;
 use super::split::{split_prims, Params, Split};
+use super::sweep::{find_split_sweep, SweepScratch};
 use crate::geometry::Aabb;
 use crate::kdtree::{Node, MAX_NODE_FIELD};
 use crate::Error;
 
 /// Stack index of the left lists.
-pub const LEFT: usize = 0;
+pub(super) const LEFT: usize = 0;
 /// Stack index of the right lists.
-pub const RIGHT: usize = 1;
+pub(super) const RIGHT: usize = 1;
 
 /// Elements per chunk of the index-list stacks (a larger list gets a chunk
 /// of its own size).
@@ -43,7 +43,7 @@ const POOL_CHUNK_LOG2: u32 = 12;
 
 /// One worker's memory for subtree builds, kept from frame to frame.
 #[derive(Debug)]
-pub struct Workspace {
+pub(super) struct Workspace {
     /// Left and right index-list stacks.
     pub stacks: [ChunkStack<u32>; 2],
     /// Finished nodes, in pre-order per subtree.
@@ -53,7 +53,7 @@ pub struct Workspace {
     /// Bin counters.
     pub counts: Vec<u32>,
     /// Exact-SAH sweep scratch.
-    pub exact: ExactScratch,
+    pub sweep: SweepScratch,
     /// The live elements each stack is kept room for (in its first chunk).
     stack_room: usize,
 }
@@ -67,20 +67,20 @@ impl Default for Workspace {
 
 impl Workspace {
     /// Nodes and leaf references made since the last reset.
-    pub fn made(&self) -> [usize; 2] {
+    pub(super) fn made(&self) -> [usize; 2] {
         [self.nodes.len(), self.leaf_prims.len()]
     }
 
     /// The most elements either index-list stack has held at once, over
     /// every frame so far.
-    pub fn stack_peak(&self) -> usize {
+    pub(super) fn stack_peak(&self) -> usize {
         self.stacks[LEFT]
             .peak_used()
             .max(self.stacks[RIGHT].peak_used())
     }
 
     /// Forget the last frame's contents, keeping the memory, and make room
-    /// for `bins` bins, exact sweeps over `exact_threshold` primitives, and
+    /// for `bins` bins, exact sweeps over `sweep_threshold` primitives, and
     /// index lists of `stack_peak` elements live at once in one chunk of
     /// each stack, with headroom when that passes the room (see
     /// [`grow_to`]). `stack_peak` is the high-water mark of every stack of
@@ -89,10 +89,10 @@ impl Workspace {
     /// left stack, right turns on the right; which path is longest changes
     /// as the input moves). Nodes and leaf references go back to the
     /// workspace's [`SharedChunks`].
-    pub fn reset(
+    pub(super) fn reset(
         &mut self,
         bins: usize,
-        exact_threshold: usize,
+        sweep_threshold: usize,
         stack_peak: usize,
     ) -> Result<(), Error> {
         let room = grow_to(self.stack_room, stack_peak);
@@ -108,12 +108,12 @@ impl Workspace {
         if self.counts.len() < 6 * bins {
             self.counts.resize(6 * bins, 0);
         }
-        self.exact.reserve(exact_threshold);
+        self.sweep.reserve(sweep_threshold);
         Ok(())
     }
 
     /// Heap bytes held (the pools: the chunks they hold now).
-    pub fn capacity_bytes(&self) -> usize {
+    pub(super) fn capacity_bytes(&self) -> usize {
         self.stacks
             .iter()
             .map(|s| s.capacity_bytes())
@@ -121,7 +121,7 @@ impl Workspace {
             + self.nodes.capacity_bytes()
             + self.leaf_prims.capacity_bytes()
             + self.counts.capacity() * 4
-            + self.exact.capacity_bytes()
+            + self.sweep.capacity_bytes()
     }
 }
 
@@ -134,7 +134,7 @@ impl Workspace {
 /// them; the spare ones between frames are at most what an earlier frame
 /// took, plus the headroom of [`SharedChunks::prepare`].
 #[derive(Debug)]
-pub struct SharedChunks {
+pub(super) struct SharedChunks {
     nodes: Arc<ChunkReserve<Node>>,
     leaf_prims: Arc<ChunkReserve<u32>>,
     /// The nodes and leaf references, all workspaces together, the chunks
@@ -154,13 +154,13 @@ impl Default for SharedChunks {
 
 impl SharedChunks {
     /// A workspace whose pools take their chunks from this set.
-    pub fn workspace(&self) -> Workspace {
+    pub(super) fn workspace(&self) -> Workspace {
         Workspace {
             stacks: [ChunkStack::new(STACK_CHUNK), ChunkStack::new(STACK_CHUNK)],
             nodes: ChunkPool::with_reserve(self.nodes.clone()),
             leaf_prims: ChunkPool::with_reserve(self.leaf_prims.clone()),
             counts: Vec::new(),
-            exact: ExactScratch::default(),
+            sweep: SweepScratch::default(),
             stack_room: 0,
         }
     }
@@ -170,7 +170,7 @@ impl SharedChunks {
     /// [`Workspace::made`]; call this before they are reset): when that
     /// passed the room kept, keep chunks for half again as much (see
     /// [`grow_to`]), however the next frame's work falls to the workspaces.
-    pub fn prepare(&mut self, made: [usize; 2], workspaces: usize) -> Result<(), Error> {
+    pub(super) fn prepare(&mut self, made: [usize; 2], workspaces: usize) -> Result<(), Error> {
         if let Some(room) = grow_to(self.room[0], made[0]) {
             self.nodes.try_reserve(room, workspaces)?;
             self.room[0] = room;
@@ -184,13 +184,13 @@ impl SharedChunks {
 
     /// The nodes and leaf references the chunks are kept for, all
     /// workspaces together.
-    pub fn room(&self) -> [usize; 2] {
+    pub(super) fn room(&self) -> [usize; 2] {
         self.room
     }
 }
 
 /// Where a subtree may hand its right children to other workers.
-pub trait Spawn {
+pub(super) trait Spawn {
     /// Offer a right child (cell, geometry box, primitive list) at `depth` in
     /// the tree, `heap` its position in the subtree (root 1, children of `h`
     /// at `2h` and `2h + 1`), to another worker; `at` says where it hangs.
@@ -200,7 +200,7 @@ pub trait Spawn {
 
 /// A right child offered to [`Spawn::try_spawn`].
 #[derive(Clone, Copy, Debug)]
-pub struct Child<'a> {
+pub(super) struct Child<'a> {
     /// Its cell.
     pub cell: Aabb,
     /// The tight box of its primitives in the cell.
@@ -215,7 +215,7 @@ pub struct Child<'a> {
 
 /// Where a spawned right child hangs in its parent subtree.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct LinkPoint {
+pub(super) struct LinkPoint {
     /// Local index of the parent node.
     pub parent: u32,
     /// Local node position where the child subtree belongs in pre-order.
@@ -225,7 +225,7 @@ pub struct LinkPoint {
 }
 
 /// A subtree that never spawns.
-pub struct NoSpawn;
+pub(super) struct NoSpawn;
 
 impl Spawn for NoSpawn {
     fn try_spawn(&mut self, _: &Child<'_>, _: LinkPoint) -> bool {
@@ -234,7 +234,7 @@ impl Spawn for NoSpawn {
 }
 
 /// A subtree build in progress on one worker.
-pub struct Subtree<'a, S: Spawn> {
+pub(super) struct Subtree<'a, S: Spawn> {
     /// Build settings.
     pub params: &'a Params,
     /// Every primitive's box.
@@ -259,7 +259,7 @@ impl<S: Spawn> Subtree<'_, S> {
     /// `geom` is the tight box of the list's boxes clipped to the cell;
     /// `depth` counts from the root of the whole tree, `heap` is the node's
     /// heap position in this subtree (1 at its root).
-    pub fn build(
+    pub(super) fn build(
         &mut self,
         cell: Aabb,
         geom: Aabb,
@@ -276,12 +276,12 @@ impl<S: Spawn> Subtree<'_, S> {
             let Workspace {
                 stacks,
                 counts,
-                exact,
+                sweep,
                 ..
             } = &mut *self.ws;
             let prims = stacks[stack].get(span);
-            if n <= self.params.exact_threshold {
-                find_split_exact(self.params, self.boxes, prims, &cell, exact)
+            if n <= self.params.sweep_threshold {
+                find_split_sweep(self.params, self.boxes, prims, &cell, sweep)
             } else {
                 find_split_binned(self.params, self.boxes, prims, &cell, &geom, counts)
             }

@@ -122,6 +122,57 @@ impl Mesh {
     pub fn into_parts(self) -> (Vec<Vec3>, Vec<[u32; 3]>) {
         (self.positions, self.triangles)
     }
+
+    /// All `meshes` in one, in order: the triangles of `meshes[0]` first,
+    /// then those of `meshes[1]` (their vertex indices moved past the
+    /// vertices before them), and so on. Fails when the sum has more
+    /// vertices than a `u32` index reaches or more triangles than
+    /// [`MAX_TRIANGLES`].
+    ///
+    /// ```
+    /// use kdray::{Mesh, Vec3};
+    /// let one = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![[0, 1, 2]])?;
+    /// let two = Mesh::concat(&[&one, &one.transformed(1.0, Vec3::Z)?])?;
+    /// assert_eq!(two.triangles(), &[[0, 1, 2], [3, 4, 5]]);
+    /// # Ok::<(), kdray::Error>(())
+    /// ```
+    pub fn concat(meshes: &[&Mesh]) -> Result<Mesh, Error> {
+        let vertices: usize = meshes.iter().map(|m| m.positions.len()).sum();
+        let triangles: usize = meshes.iter().map(|m| m.len()).sum();
+        if vertices > u32::MAX as usize {
+            return Err(Error::Geometry(format!(
+                "{vertices} vertices, more than a u32 index reaches"
+            )));
+        }
+        if triangles > MAX_TRIANGLES {
+            return Err(Error::Geometry(format!(
+                "{triangles} triangles, more than the {MAX_TRIANGLES} a mesh may hold"
+            )));
+        }
+        let mut out = Mesh {
+            positions: Vec::with_capacity(vertices),
+            triangles: Vec::with_capacity(triangles),
+        };
+        for m in meshes {
+            // Fits: the total was checked above.
+            let base = out.positions.len() as u32;
+            out.positions.extend_from_slice(&m.positions);
+            out.triangles
+                .extend(m.triangles.iter().map(|t| t.map(|v| v + base)));
+        }
+        Ok(out)
+    }
+
+    /// The mesh scaled by `scale` about the origin, then moved by `offset`.
+    /// Fails if that makes a coordinate infinite.
+    pub fn transformed(&self, scale: f32, offset: Vec3) -> Result<Mesh, Error> {
+        let positions: Vec<Vec3> = self.positions.iter().map(|&p| p * scale + offset).collect();
+        check_positions(&positions)?;
+        Ok(Mesh {
+            positions,
+            triangles: self.triangles.clone(),
+        })
+    }
 }
 
 fn check_positions(positions: &[Vec3]) -> Result<(), Error> {
@@ -157,5 +208,18 @@ mod tests {
         assert!(e.to_string().contains("triangle 1"));
         let m = Mesh::new(vec![], vec![]).unwrap();
         assert!(m.is_empty() && m.bounds().is_empty());
+    }
+
+    #[test]
+    fn concat_renumbers_and_transformed_checks() {
+        let a = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![[0, 1, 2]]).unwrap();
+        let b = a.transformed(2.0, Vec3::Z).unwrap();
+        assert_eq!(b.positions()[1], Vec3::new(2.0, 0.0, 1.0));
+        let ab = Mesh::concat(&[&a, &Mesh::default(), &b]).unwrap();
+        assert_eq!(ab.triangles(), &[[0, 1, 2], [3, 4, 5]]);
+        assert_eq!(ab.triangle(1), b.triangle(0));
+        assert!(Mesh::concat(&[]).unwrap().is_empty());
+        let e = a.transformed(f32::MAX, Vec3::splat(f32::MAX)).unwrap_err();
+        assert!(matches!(e, Error::NonFiniteVertex { vertex: 1, .. }), "{e}");
     }
 }

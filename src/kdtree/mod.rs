@@ -20,18 +20,20 @@ mod brute;
 mod node;
 pub mod packet;
 mod stats;
+mod traceable;
 mod traverse;
 mod validate;
 
 pub use brute::BruteForce;
 pub use node::{Node, MAX_NODE_FIELD};
 pub use stats::TreeStats;
+pub use traceable::{Layers, Traceable};
 pub use traverse::MAX_DEPTH;
 
 use glam::Vec3;
 
 use crate::geometry::{
-    intersect_triangle, Aabb, CanonicalRay, Hit, Mesh, Ray, RayShear, TriangleHit,
+    intersect_triangle, Aabb, CanonicalRay, CostModel, Hit, Mesh, Ray, RayShear, TriangleHit,
 };
 use crate::Error;
 
@@ -166,9 +168,10 @@ impl KdTree {
         })
     }
 
-    /// Depth, node and leaf counts, references and the SAH cost.
+    /// Depth, node and leaf counts, references and the SAH cost under the
+    /// paper's costs ([`CostModel::PAPER`]).
     pub fn stats(&self) -> TreeStats {
-        self.topo.stats(&crate::build::CostModel::default())
+        self.topo.stats(&CostModel::PAPER)
     }
 
     /// Check the tree's invariants against `mesh`: see

@@ -51,12 +51,12 @@
 //!   different dominant axis from the packet's majority, or a zero
 //!   component (a ray parallel to a split plane takes a different path
 //!   through a node), are traced as single rays; so is the whole packet when
-//!   fewer than [`MIN_PACKET_LANES`] lanes agree. Camera rays in a 4x4 block
-//!   almost always agree; reflection rays off curved surfaces often do not;
-//! - during traversal, when at most [`DIVERGED_LANES`] lanes are left in a
-//!   subtree, each finishes that subtree as a single ray (the single-ray
-//!   step from that node and interval, so the answer is unchanged) and the
-//!   packet goes on with the rest of its stack.
+//!   fewer than four lanes agree. Camera rays in a 4x4 block almost always
+//!   agree; reflection rays off curved surfaces often do not;
+//! - during traversal, when one lane is left alone in a subtree, it
+//!   finishes that subtree as a single ray (the single-ray step from that
+//!   node and interval, so the answer is unchanged) and the packet goes on
+//!   with the rest of its stack.
 //!
 //! ```
 //! use kdray::build::{Builder, BuildConfig};
@@ -103,12 +103,12 @@ pub const ALL_LANES: LaneMask = LaneMask::MAX;
 
 /// The fewest agreeing lanes for which a packet traversal is worth it; with
 /// fewer, every lane is traced as a single ray.
-pub const MIN_PACKET_LANES: u32 = 4;
+pub(crate) const MIN_PACKET_LANES: u32 = 4;
 
 /// A packet whose active lanes in a subtree are this few hands them to
 /// single-ray traversal of that subtree: a 16-wide step for one lane costs
 /// more than a scalar one (measured: with two lanes it is a wash).
-pub const DIVERGED_LANES: u32 = 1;
+pub(crate) const DIVERGED_LANES: u32 = 1;
 
 const N: usize = PACKET_LANES;
 
@@ -336,9 +336,8 @@ impl KdTree {
     }
 
     /// [`intersect_packet`](Self::intersect_packet) with a chosen kernel
-    /// (for tests and benchmarks); AVX2 on a CPU without it runs the
-    /// portable kernel.
-    pub fn intersect_packet_with(
+    /// (for tests); AVX2 on a CPU without it runs the portable kernel.
+    pub(crate) fn intersect_packet_with(
         &self,
         kernel: PacketKernel,
         rays: &[Ray; PACKET_LANES],
@@ -362,9 +361,8 @@ impl KdTree {
     }
 
     /// [`occluded_packet`](Self::occluded_packet) with a chosen kernel (for
-    /// tests and benchmarks); AVX2 on a CPU without it runs the portable
-    /// kernel.
-    pub fn occluded_packet_with(
+    /// tests); AVX2 on a CPU without it runs the portable kernel.
+    pub(crate) fn occluded_packet_with(
         &self,
         kernel: PacketKernel,
         rays: &[Ray; PACKET_LANES],
@@ -1010,6 +1008,18 @@ mod tests {
         for (lanes, mask) in packets(rays) {
             let hits = tree.intersect_packet(&lanes, mask);
             let occ = tree.occluded_packet(&lanes, mask);
+            // The portable kernel answers as the one picked at run time.
+            let portable = PacketKernel::Portable;
+            let same = |a: &Option<Hit>, b: &Option<Hit>| match (a, b) {
+                (Some(a), Some(b)) => {
+                    (a.prim, a.t.to_bits(), a.u.to_bits(), a.v.to_bits())
+                        == (b.prim, b.t.to_bits(), b.u.to_bits(), b.v.to_bits())
+                }
+                (a, b) => a.is_none() && b.is_none(),
+            };
+            let p = tree.intersect_packet_with(portable, &lanes, mask);
+            assert!(hits.hits.iter().zip(&p.hits).all(|(a, b)| same(a, b)));
+            assert_eq!(occ, tree.occluded_packet_with(portable, &lanes, mask));
             for i in 0..N {
                 let (want, want_occ) = if mask & (1 << i) != 0 {
                     (tree.intersect(&lanes[i]), tree.occluded(&lanes[i]))
@@ -1028,13 +1038,16 @@ mod tests {
 
     #[test]
     fn packets_equal_single_rays_on_hostile_scenes() {
-        let scenes = [
+        let mut scenes = vec![
             generate::axis_grid(6),
             generate::coincident(200),
             generate::zero_area_mix(500, 2),
             generate::cube(),
             generate::icosphere(2),
         ];
+        // A real mesh too, where the shared data is at hand.
+        #[cfg(feature = "obj")]
+        scenes.extend(crate::scene::obj::load_mesh("../shared/data/spot/spot.obj").ok());
         for mesh in &scenes {
             let b = mesh.bounds();
             let mut rays = generate::rays_at(b, 2000, 3);

@@ -1,8 +1,7 @@
 //! Tree statistics and the SAH cost of a finished tree.
 
 use super::NodeTree;
-use crate::build::CostModel;
-use crate::geometry::Aabb;
+use crate::geometry::{Aabb, CostModel};
 
 /// Figures of a finished tree. `sah_cost` is the protocol's: `C_trav` times
 /// the surface area of every inner node plus `C_isect` times area times

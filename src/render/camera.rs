@@ -3,6 +3,7 @@
 use glam::Vec3;
 
 use crate::geometry::{Aabb, Ray};
+use crate::scene::{PointLight, View};
 
 /// A pinhole look-at camera producing primary rays through pixel centres.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -21,15 +22,6 @@ pub struct Camera {
     pub width: u32,
     /// Image height in pixels.
     pub height: u32,
-}
-
-/// A point light.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PointLight {
-    /// Where it is.
-    pub position: Vec3,
-    /// Linear RGB colour times intensity.
-    pub color: Vec3,
 }
 
 impl Camera {
@@ -57,6 +49,18 @@ impl Camera {
             width: width.max(1),
             height: height.max(1),
         }
+    }
+
+    /// The camera of `view` for a `width` x `height` image.
+    pub fn from_view(view: &View, width: u32, height: u32) -> Camera {
+        Camera::look_at(
+            view.eye,
+            view.target,
+            view.up,
+            view.fov_y_degrees,
+            width,
+            height,
+        )
     }
 
     /// The standard view of `../shared/bench-protocol.md`: `c` the box centre,

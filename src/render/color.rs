@@ -1,22 +1,23 @@
 //! sRGB transfer functions: linear light in, 8-bit sRGB out, and back.
 //!
 //! Shading happens in linear light; textures are decoded from sRGB when
-//! they are loaded and frames are encoded to sRGB when they are stored.
+//! they are loaded (the decoding lives with [`Texture`]) and frames are
+//! encoded to sRGB when they are stored.
+//!
+//! ```
+//! use kdray::render::color::{linear_to_srgb8, srgb8_to_linear};
+//! for code in [0, 1, 128, 255] {
+//!     assert_eq!(linear_to_srgb8(srgb8_to_linear(code)), code);
+//! }
+//! ```
 
 use std::sync::OnceLock;
 
 use glam::Vec3;
 
-/// The sRGB electro-optical transfer function: an encoded value in `[0, 1]`
-/// to linear light.
-#[inline]
-pub fn srgb_to_linear(encoded: f32) -> f32 {
-    if encoded <= 0.04045 {
-        encoded / 12.92
-    } else {
-        ((encoded + 0.055) / 1.055).powf(2.4)
-    }
-}
+pub use crate::scene::texture::{srgb8_to_linear, srgb_to_linear};
+#[cfg(doc)]
+use crate::scene::Texture;
 
 /// Linear light in `[0, 1]` to an encoded sRGB value in `[0, 1]`.
 #[inline]
@@ -28,23 +29,11 @@ pub fn linear_to_srgb(linear: f32) -> f32 {
     }
 }
 
-/// Decoding table: the linear value of each 8-bit sRGB code.
-fn decode_table() -> &'static [f32; 256] {
-    static TABLE: OnceLock<[f32; 256]> = OnceLock::new();
-    TABLE.get_or_init(|| std::array::from_fn(|i| srgb_to_linear(i as f32 / 255.0)))
-}
-
 /// Encoding table: `THRESHOLDS[i]` is the linear value where the encoded
 /// code goes from `i` to `i + 1` (the decoded midpoint of the two codes).
 fn encode_thresholds() -> &'static [f32; 255] {
     static TABLE: OnceLock<[f32; 255]> = OnceLock::new();
     TABLE.get_or_init(|| std::array::from_fn(|i| srgb_to_linear((i as f32 + 0.5) / 255.0)))
-}
-
-/// An 8-bit sRGB code to linear light (by table).
-#[inline]
-pub fn srgb8_to_linear(code: u8) -> f32 {
-    decode_table()[code as usize]
 }
 
 /// Buckets of the encoding's first guess: `[0, 1]` cut into this many.

@@ -15,7 +15,8 @@
 //!
 //! ```
 //! use kdray::build::{Builder, BuildConfig};
-//! use kdray::render::{Camera, Renderer, RenderSettings, Scene, Tracing};
+//! use kdray::render::{Camera, Renderer, RenderSettings, Tracing};
+//! use kdray::scene::Scene;
 //! let mut scene = Scene::from_mesh(kdray::generate::icosphere(3));
 //! let bounds = scene.mesh().bounds();
 //! scene.lights = Camera::standard_lights(bounds, 1);
@@ -34,16 +35,10 @@ pub mod camera;
 pub mod color;
 mod frame;
 mod renderer;
-mod scene;
-mod texture;
-mod traceable;
 
-pub use camera::{Camera, PixelRays, PointLight};
+pub use camera::{Camera, PixelRays};
 pub use frame::{Frame, RayCounts};
 pub use renderer::{
     RenderSettings, Renderer, Tracing, DEFAULT_REFLECT_DEPTH, MAX_REFLECT_DEPTH, PACKET_SIZE,
     TILE_SIZE,
 };
-pub use scene::{derive_normals, Material, Scene, SceneParts, DEFAULT_CREASE_DEGREES};
-pub use texture::Texture;
-pub use traceable::{Layers, Traceable};

@@ -10,11 +10,11 @@ use glam::Vec3;
 use super::camera::Camera;
 use super::color::encode_rgb8;
 use super::frame::{Frame, RayCounts};
-use super::scene::{Scene, Surface};
-use super::traceable::Traceable;
 use crate::geometry::{Hit, Ray};
 use crate::kdtree::packet::{for_each_lane as lanes, LaneMask, PACKET_LANES};
+use crate::kdtree::Traceable;
 use crate::runtime::{TaskPool, WorkerPool};
+use crate::scene::{Scene, Surface};
 use crate::Error;
 
 /// The side of a tile, in pixels: a tile is one task.
@@ -83,7 +83,8 @@ impl Default for RenderSettings {
 ///
 /// ```
 /// use kdray::build::{Builder, BuildConfig};
-/// use kdray::render::{Camera, Renderer, RenderSettings, Scene};
+/// use kdray::render::{Camera, Renderer, RenderSettings};
+/// use kdray::scene::Scene;
 /// let scene = Scene::from_mesh(kdray::generate::icosphere(2));
 /// let tree = Builder::new(BuildConfig::default()).build(scene.mesh())?;
 /// let camera = Camera::standard_view(scene.mesh().bounds(), 32, 32);

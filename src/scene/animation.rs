@@ -31,8 +31,8 @@ use std::f32::consts::TAU;
 
 use glam::{Quat, Vec3};
 
-use crate::generate::Rng;
 use crate::geometry::{Aabb, Mesh};
+use crate::rng::Rng;
 use crate::Error;
 
 /// The time of frame `frame` of `frames`: 0 for the first, 1 for the last
@@ -440,8 +440,8 @@ mod tests {
     #[test]
     fn keyframes_return_keys_at_key_times() {
         let a = crate::generate::icosphere(1);
-        let b = crate::generate::transformed(&a, 2.0, Vec3::new(0.1, 0.2, 0.3)).unwrap();
-        let c = crate::generate::transformed(&a, 0.5, Vec3::new(-1.0, 0.0, 7.0)).unwrap();
+        let b = a.transformed(2.0, Vec3::new(0.1, 0.2, 0.3)).unwrap();
+        let c = a.transformed(0.5, Vec3::new(-1.0, 0.0, 7.0)).unwrap();
         let keys = Keyframes::new(vec![a.clone(), b.clone(), c.clone()], &[]).unwrap();
         let mut out = vec![Vec3::ZERO; a.positions().len()];
         for (time, key) in [(0.0, &a), (0.5, &b), (1.0, &c)] {

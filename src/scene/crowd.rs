@@ -40,8 +40,8 @@ use std::f32::consts::{FRAC_PI_2, TAU};
 use glam::{Affine3A, Mat3, Vec3};
 
 use super::animation::Animation;
-use crate::generate::Rng;
 use crate::geometry::{Mesh, MAX_TRIANGLES};
+use crate::rng::Rng;
 use crate::Error;
 
 /// How high a copy bobs by default, as a fraction of the model's height.

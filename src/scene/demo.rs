@@ -17,20 +17,18 @@ use glam::{Vec2, Vec3};
 use super::animation::{Animation, Deform, Deformer};
 use super::crowd::{Crowd, CrowdWalk};
 use super::dynamic::{DynamicPart, DynamicScene, InstancedCrowd};
-use crate::geometry::Mesh;
-use crate::render::{Camera, Material, PointLight, SceneParts, Texture};
+use super::{Material, PointLight, SceneParts, Texture, View};
+use crate::geometry::{shapes, Mesh};
 use crate::Error;
 
-/// The camera of the built-in scene at `width` x `height`.
-pub fn default_camera(width: u32, height: u32) -> Camera {
-    Camera::look_at(
-        Vec3::new(0.0, 8.0, 17.0),
-        Vec3::new(0.0, 1.5, -4.0),
-        Vec3::Y,
-        50.0,
-        width,
-        height,
-    )
+/// The viewpoint of the built-in scene.
+pub fn default_view() -> View {
+    View {
+        eye: Vec3::new(0.0, 8.0, 17.0),
+        target: Vec3::new(0.0, 1.5, -4.0),
+        up: Vec3::Y,
+        fov_y_degrees: 50.0,
+    }
 }
 
 /// The built-in scene at time 0, its trees not yet built; the crowd is
@@ -63,13 +61,13 @@ pub fn default_mesh() -> Result<Mesh, Error> {
     let mut meshes = vec![&hall.mesh];
     meshes.extend(parts.iter().map(|p| p.animation.rest()));
     meshes.push(crowd.rest());
-    Ok(crate::generate::merged(&meshes))
+    Mesh::concat(&meshes)
 }
 
 /// The crowd: 76 figures of 1,600 triangles walking in front of the pool,
 /// 8 seconds of it over the animation.
 fn crowd() -> Result<CrowdWalk, Error> {
-    let body = crate::generate::icosphere(3);
+    let body = shapes::icosphere(3);
     let body = Mesh::new(
         body.positions()
             .iter()
@@ -77,12 +75,8 @@ fn crowd() -> Result<CrowdWalk, Error> {
             .collect(),
         body.triangles().to_vec(),
     )?;
-    let head = crate::generate::transformed(
-        &crate::generate::icosphere(2),
-        0.2,
-        Vec3::new(0.0, 1.72, 0.06),
-    )?;
-    let figure = crate::generate::merged(&[&body, &head]);
+    let head = shapes::icosphere(2).transformed(0.2, Vec3::new(0.0, 1.72, 0.06))?;
+    let figure = Mesh::concat(&[&body, &head])?;
     let crowd = Crowd::new(figure, 76, 6.5, 3)?;
     crowd.walk(8.0)
 }

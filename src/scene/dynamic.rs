@@ -6,11 +6,12 @@
 //!
 //! ```
 //! use kdray::build::{Builder, BuildConfig};
-//! use kdray::render::{Camera, Renderer, RenderSettings, SceneParts};
+//! use kdray::render::{Camera, Renderer, RenderSettings};
+//! use kdray::scene::SceneParts;
 //! use kdray::scene::animation::{Deform, Deformer};
 //! use kdray::scene::dynamic::{DynamicPart, DynamicScene};
 //! let floor = kdray::generate::axis_grid(4);
-//! let ball = kdray::generate::transformed(&kdray::generate::icosphere(2), 0.2, kdray::Vec3::Y)?;
+//! let ball = kdray::generate::icosphere(2).transformed(0.2, kdray::Vec3::Y)?;
 //! let wave = Deformer::new(&ball, Deform::by_name("wave")?)?;
 //! let statics = SceneParts { mesh: floor, ..SceneParts::default() };
 //! let mut scene = DynamicScene::new(statics, vec![DynamicPart::new(Box::new(wave))])?;
@@ -31,9 +32,10 @@ use glam::{Affine3A, Vec2, Vec3};
 use super::animation::Animation;
 use super::crowd::CrowdWalk;
 use super::instance::Instances;
+use super::{Material, Scene, SceneParts, DEFAULT_CREASE_DEGREES};
 use crate::build::{build_exact, BuildConfig, Builder};
 use crate::geometry::Mesh;
-use crate::render::{Layers, Material, Scene, SceneParts, Traceable, DEFAULT_CREASE_DEGREES};
+use crate::kdtree::{Layers, Traceable};
 use crate::{Error, KdTree};
 
 /// A moving part of a scene: an animation and how it looks.
@@ -139,7 +141,7 @@ impl DynamicScene {
         let static_len = statics.mesh.len();
         // The dynamic triangles, part after part.
         let rests: Vec<&Mesh> = parts.iter().map(|p| p.animation.rest()).collect();
-        let dynamic_mesh = crate::generate::merged(&rests);
+        let dynamic_mesh = Mesh::concat(&rests)?;
         let mut part_starts = Vec::with_capacity(parts.len());
         let mut start = 0;
         for rest in &rests {
@@ -150,7 +152,7 @@ impl DynamicScene {
         let crowd_rest = crowd.as_ref().map(|c| c.walk.rest().clone());
         let mut pieces = vec![&statics.mesh, &dynamic_mesh];
         pieces.extend(crowd_rest.as_ref());
-        let all = crate::generate::merged(&pieces);
+        let all = Mesh::concat(&pieces)?;
         let crowd_start = static_vertices + dynamic_mesh.positions().len();
         let statics_mesh = statics.mesh;
         let mut materials = statics.materials;
@@ -260,7 +262,7 @@ impl DynamicScene {
     /// call, with the exact builder on `builder`'s threads, and then kept.
     pub fn rebuild(&mut self, builder: &Builder) -> Result<(), Error> {
         if self.static_builds == 0 {
-            let config = BuildConfig::exact().with_threads(builder.config().threads);
+            let config = BuildConfig::default().with_threads(builder.config().threads);
             self.static_tree = build_exact(&self.static_mesh, &config)?;
             self.static_builds += 1;
         }

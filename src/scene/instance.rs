@@ -61,6 +61,7 @@ use super::crowd::Crowd;
 use crate::build::{build_exact, Builder};
 use crate::geometry::{Aabb, Hit, Ray, MAX_TRIANGLES};
 use crate::kdtree::brute_force_intersect_triangles;
+use crate::kdtree::Traceable;
 use crate::{Error, KdTree, NodeTree};
 
 /// Rounding margin of an instance's world box relative to the size of its
@@ -460,7 +461,7 @@ fn max_abs(b: Aabb) -> f32 {
 /// A two-level structure traces like a tree over the flattened mesh, so
 /// the renderer draws it over the flattened scene. Packets are the trait's
 /// default: every lane traced as a single ray (`single == mask`).
-impl crate::render::Traceable for Instances {
+impl Traceable for Instances {
     fn prim_count(&self) -> usize {
         Instances::prim_count(self)
     }
@@ -481,7 +482,6 @@ mod tests {
     use crate::build::BuildConfig;
     use crate::generate;
     use crate::kdtree::packet::{LaneMask, PACKET_LANES};
-    use crate::render::Traceable;
 
     fn builder() -> Builder {
         Builder::new(BuildConfig::default().with_threads(1))

@@ -27,7 +27,7 @@ use std::path::{Path, PathBuf};
 
 use glam::{Vec2, Vec3};
 
-use crate::render::{derive_normals, Material, Scene, SceneParts, Texture, DEFAULT_CREASE_DEGREES};
+use super::{derive_normals, Material, Scene, SceneParts, Texture, DEFAULT_CREASE_DEGREES};
 use crate::{Error, Mesh};
 
 /// Something wrong with a file that an OBJ refers to, which loading worked

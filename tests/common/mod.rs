@@ -4,25 +4,18 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use kdray::kdtree::BruteForce;
-use kdray::render::{Camera, Traceable};
+use kdray::kdtree::Traceable;
+use kdray::render::Camera;
 use kdray::runtime::WorkerPool;
 use kdray::{Hit, Mesh, Ray};
 use parking_lot::Mutex;
 
 /// The shared test meshes, relative to the package root.
-pub const SHARED_MESHES: &[&str] = &[
-    "stanford-bunny.obj",
-    "spot/spot.obj",
-    "teapot.obj",
-    "suzanne.obj",
-    "cow.obj",
-    "fandisk.obj",
-    "cheburashka.obj",
-    "alligator.obj",
-];
+#[allow(unused_imports)]
+pub use kdray::metrics::PROTOCOL_MESHES as SHARED_MESHES;
 
 pub fn shared_path(name: &str) -> String {
-    format!("../shared/data/{name}")
+    format!("{}/{name}", kdray::metrics::PROTOCOL_DATA)
 }
 
 pub fn load_shared(name: &str) -> Mesh {

@@ -12,12 +12,14 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use kdray::build::{BuildConfig, Builder};
-use kdray::render::{Camera, Frame, Material, RenderSettings, Renderer, SceneParts};
+use kdray::metrics::ms;
+use kdray::render::{Camera, Frame, RenderSettings, Renderer};
 use kdray::runtime::WorkerPool;
 use kdray::scene::animation::{Animation, Deform, Deformer, Keyframes};
 use kdray::scene::crowd::Crowd;
 use kdray::scene::dynamic::{DynamicPart, DynamicScene, InstancedCrowd};
 use kdray::scene::{demo, obj};
+use kdray::scene::{Material, SceneParts};
 use kdray::{Error, Mesh};
 
 /// Flags of `kdray animate`.
@@ -106,10 +108,6 @@ impl FrameTimes {
     fn total(&self) -> Duration {
         self.update + self.build + self.render
     }
-}
-
-fn ms(d: Duration) -> f64 {
-    d.as_secs_f64() * 1e3
 }
 
 /// Run `kdray animate`.
@@ -201,7 +199,11 @@ fn make_scene(args: &Args) -> Result<(DynamicScene, Camera, String), Error> {
         } else {
             (demo::default_scene()?, "the built-in scene")
         };
-        return Ok((scene, demo::default_camera(w, h), what.into()));
+        return Ok((
+            scene,
+            Camera::from_view(&demo::default_view(), w, h),
+            what.into(),
+        ));
     }
     if args.instanced && args.crowd.is_none() {
         return Err(Error::Config {

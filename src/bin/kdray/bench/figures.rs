@@ -9,8 +9,9 @@ use std::time::Instant;
 use kdray::build::{build_exact, BuildConfig, Builder};
 use kdray::kdtree::BruteForce;
 use kdray::metrics::{peak_bytes, ratio, timed_median, HitMismatch};
-use kdray::render::{Camera, PointLight, RenderSettings, Renderer, Scene};
+use kdray::render::{Camera, RenderSettings, Renderer};
 use kdray::runtime::WorkerPool;
+use kdray::scene::{PointLight, Scene};
 use kdray::{Error, Hit, KdTree, Mesh, Ray};
 
 use super::Effort;
@@ -180,7 +181,7 @@ type Rebuild<'a> = dyn Fn(&Mesh, &mut KdTree) -> Result<(), Error> + 'a;
 
 /// The exact builder's settings (the protocol's costs, as every preset).
 pub fn exact_config(threads: usize) -> BuildConfig {
-    BuildConfig::exact().with_threads(threads)
+    BuildConfig::default().with_threads(threads)
 }
 
 /// The closest hit of each ray, in ray order, on the pool's workers.

@@ -199,8 +199,8 @@ fn meshes(args: &Args) -> Result<Vec<(String, Mesh)>, Error> {
 /// The thread counts, ascending, each once.
 fn thread_counts(args: &Args) -> Vec<usize> {
     let mut t = if args.threads.is_empty() {
-        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        vec![1, cores.min(kdray::build::MAX_THREADS)]
+        let cores = kdray::runtime::hardware_threads();
+        vec![1, cores.min(kdray::runtime::MAX_THREADS)]
     } else {
         args.threads.clone()
     };

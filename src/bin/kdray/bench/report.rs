@@ -12,7 +12,7 @@ use super::Effort;
 
 /// The run's settings, before any table.
 pub fn print_header(effort: &Effort, threads: &[usize]) {
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let cores = kdray::runtime::hardware_threads();
     println!(
         "# kdray bench{}\n",
         if effort.quick { " --quick" } else { "" }

@@ -54,10 +54,10 @@ fn settings(threads: usize) -> Vec<(&'static str, String, BuildConfig)> {
         "off".to_owned(),
         fast.clone().with_skipping(false),
     ));
-    for exact_threshold in [0, 8, 128, 512] {
+    for sweep_threshold in [0, 8, 128, 512] {
         let mut c = fast.clone();
-        c.exact_threshold = exact_threshold;
-        out.push(("exact threshold", exact_threshold.to_string(), c));
+        c.sweep_threshold = sweep_threshold;
+        out.push(("sweep threshold", sweep_threshold.to_string(), c));
     }
     for cluster_factor in [2, 4, 8] {
         let mut c = fast.clone();
@@ -72,11 +72,6 @@ fn settings(threads: usize) -> Vec<(&'static str, String, BuildConfig)> {
         "preset",
         "balanced".to_owned(),
         BuildConfig::balanced().with_threads(threads),
-    ));
-    out.push((
-        "preset",
-        "exact (binned)".to_owned(),
-        BuildConfig::exact().with_threads(threads),
     ));
     out
 }

@@ -8,7 +8,7 @@ use crate::geometry::Aabb;
 
 /// Scratch array of the sweep, kept between nodes.
 #[derive(Debug, Default, Clone)]
-pub struct ExactScratch {
+pub(super) struct SweepScratch {
     events: Vec<u64>,
 }
 
@@ -46,16 +46,16 @@ fn event(pos: f32, kind: u64) -> u64 {
     u64::from(order_key(pos)) << 2 | kind
 }
 
-impl ExactScratch {
+impl SweepScratch {
     /// Room for a sweep over `n` primitives without growing (two events
     /// each at most).
-    pub fn reserve(&mut self, n: usize) {
+    pub(super) fn reserve(&mut self, n: usize) {
         self.events.clear();
         self.events.reserve(2 * n);
     }
 
     /// Heap bytes held.
-    pub fn capacity_bytes(&self) -> usize {
+    pub(super) fn capacity_bytes(&self) -> usize {
         self.events.capacity() * 8
     }
 }
@@ -67,12 +67,12 @@ impl ExactScratch {
 /// One sorted event list per axis (Wald and Havran's sweep): at each
 /// position, `left` counts the boxes starting before it and those lying in
 /// it, `right` those ending after it.
-pub fn find_split_exact(
+pub(super) fn find_split_sweep(
     params: &Params,
     boxes: &PrimBoxes,
     prims: &[u32],
     cell: &Aabb,
-    scratch: &mut ExactScratch,
+    scratch: &mut SweepScratch,
 ) -> Split {
     let n = prims.len();
     let inv_area = 1.0 / cell.surface_area();
@@ -141,12 +141,7 @@ pub fn find_split_exact(
 /// The exact best split by brute force, `O(n^2)` per axis: the reference
 /// the sweep is tested against.
 #[cfg(test)]
-pub fn find_split_exact_brute(
-    params: &Params,
-    boxes: &PrimBoxes,
-    prims: &[u32],
-    cell: &Aabb,
-) -> Split {
+fn find_split_sweep_brute(params: &Params, boxes: &PrimBoxes, prims: &[u32], cell: &Aabb) -> Split {
     let inv_area = 1.0 / cell.surface_area();
     let mut best = Split::INVALID;
     for a in 0..3 {
@@ -240,9 +235,9 @@ mod tests {
             if prims.is_empty() {
                 continue;
             }
-            let mut s = ExactScratch::default();
-            let fast = find_split_exact(&params, &boxes, &prims, &cell, &mut s);
-            let slow = find_split_exact_brute(&params, &boxes, &prims, &cell);
+            let mut s = SweepScratch::default();
+            let fast = find_split_sweep(&params, &boxes, &prims, &cell, &mut s);
+            let slow = find_split_sweep_brute(&params, &boxes, &prims, &cell);
             assert_eq!(fast.cost, slow.cost, "trial {trial}: {fast:?} vs {slow:?}");
         }
     }

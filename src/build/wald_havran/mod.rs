@@ -50,7 +50,7 @@
 //!     vec![Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0), Vec3::Y],
 //!     vec![[0, 1, 2], [0, 2, 3]],
 //! )?;
-//! let tree = build_exact(&mesh, &BuildConfig::exact())?;
+//! let tree = build_exact(&mesh, &BuildConfig::default())?;
 //! tree.validate(&mesh)?;
 //! let hit = tree.intersect(&Ray::new(Vec3::new(0.25, 0.75, 2.0), -Vec3::Z)).unwrap();
 //! assert_eq!((hit.prim, hit.t), (1, 2.0));
@@ -58,14 +58,16 @@
 //! ```
 
 mod clip;
-pub mod events;
+mod events;
+#[cfg(test)]
+mod tests;
 
-pub use clip::clip_triangle;
+use clip::clip_triangle;
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use glam::Vec3;
-use kdray_runtime::{TaskContext, TaskPool, WorkerPool};
+use kdray_runtime::{resolve_threads, TaskContext, TaskPool, WorkerPool};
 use parking_lot::Mutex;
 
 use super::config::BuildConfig;
@@ -79,7 +81,7 @@ use events::{
 
 /// The smallest right child a parallel build offers to other workers;
 /// smaller subtrees are built where they are.
-pub const MIN_TASK_PRIMS: usize = 2048;
+pub(super) const MIN_TASK_PRIMS: usize = 2048;
 
 /// Build a kd-tree over the triangles of `mesh` with the exact O(N log N)
 /// SAH sweep and perfect splits. `config` supplies the cost model
@@ -166,14 +168,6 @@ pub fn build_exact(mesh: &Mesh, config: &BuildConfig) -> Result<KdTree, Error> {
         },
         triangles,
     })
-}
-
-/// Workers for a `threads` setting (0 = all the machine has).
-fn resolve_threads(threads: usize) -> usize {
-    match threads {
-        0 => std::thread::available_parallelism().map_or(1, usize::from),
-        t => t,
-    }
 }
 
 /// A node still to build: its cell, its sorted events per axis, how many

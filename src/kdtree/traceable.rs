@@ -4,9 +4,9 @@
 //! rebuilt every frame, paper section 5), numbering their primitives one
 //! after the other as a merged mesh would.
 
+use super::packet::{for_each_lane, LaneMask, PacketHits, PacketOcclusion, PACKET_LANES};
+use super::KdTree;
 use crate::geometry::{Aabb, Hit, Ray};
-use crate::kdtree::packet::{for_each_lane, LaneMask, PacketHits, PacketOcclusion, PACKET_LANES};
-use crate::KdTree;
 
 /// Closest-hit and any-hit queries over primitives `0..prim_count()`.
 ///
@@ -80,19 +80,19 @@ impl Traceable for KdTree {
 ///
 /// ```
 /// use kdray::build::{build_exact, Builder, BuildConfig};
-/// use kdray::generate::{icosphere, merged, transformed};
-/// use kdray::render::{Layers, Traceable};
-/// use kdray::{Ray, Vec3};
-/// let fixed = transformed(&icosphere(2), 1.0, Vec3::new(-2.0, 0.0, 0.0))?;
-/// let moving = transformed(&icosphere(2), 1.0, Vec3::new(2.0, 0.0, 0.0))?;
-/// let static_tree = build_exact(&fixed, &BuildConfig::exact())?;
+/// use kdray::generate::icosphere;
+/// use kdray::kdtree::{Layers, Traceable};
+/// use kdray::{Mesh, Ray, Vec3};
+/// let fixed = icosphere(2).transformed(1.0, Vec3::new(-2.0, 0.0, 0.0))?;
+/// let moving = icosphere(2).transformed(1.0, Vec3::new(2.0, 0.0, 0.0))?;
+/// let static_tree = build_exact(&fixed, &BuildConfig::default())?;
 /// let dynamic_tree = Builder::new(BuildConfig::default()).build(&moving)?;
 /// let both = Layers::new([&static_tree, &dynamic_tree]);
 /// let ray = Ray::new(Vec3::new(10.0, 0.1, 0.0), -Vec3::X);
 /// let hit = both.intersect(&ray).unwrap();
 /// // The moving sphere, numbered after the fixed one's triangles.
 /// assert!(hit.prim as usize >= fixed.len());
-/// let all = merged(&[&fixed, &moving]);
+/// let all = Mesh::concat(&[&fixed, &moving])?;
 /// assert_eq!(Some(hit), kdray::kdtree::brute_force_intersect(&all, &ray));
 /// # Ok::<(), kdray::Error>(())
 /// ```

@@ -1,9 +1,34 @@
-//! Diffuse textures: linear RGB texels, bilinear lookup with wrap-around.
+//! Diffuse textures: linear RGB texels, bilinear lookup with wrap-around,
+//! and the sRGB decoding that turns an image's codes into linear light.
+
+use std::sync::OnceLock;
 
 use glam::{Vec2, Vec3};
 
-use super::color::srgb8_to_linear;
 use crate::Error;
+
+/// The sRGB electro-optical transfer function: an encoded value in `[0, 1]`
+/// to linear light.
+#[inline]
+pub fn srgb_to_linear(encoded: f32) -> f32 {
+    if encoded <= 0.04045 {
+        encoded / 12.92
+    } else {
+        ((encoded + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// Decoding table: the linear value of each 8-bit sRGB code.
+fn decode_table() -> &'static [f32; 256] {
+    static TABLE: OnceLock<[f32; 256]> = OnceLock::new();
+    TABLE.get_or_init(|| std::array::from_fn(|i| srgb_to_linear(i as f32 / 255.0)))
+}
+
+/// An 8-bit sRGB code to linear light (by table).
+#[inline]
+pub fn srgb8_to_linear(code: u8) -> f32 {
+    decode_table()[code as usize]
+}
 
 /// An RGB texture in linear light, rows from the top of the image down.
 /// Texture coordinates follow the OBJ convention: `(0, 0)` is the

@@ -9,16 +9,16 @@ use crate::build::split::{Params, Split};
 use crate::geometry::Aabb;
 
 /// Kind of an event that closes a box.
-pub const END: u32 = 0;
+pub(super) const END: u32 = 0;
 /// Kind of the event of a box flat on the axis.
-pub const PLANAR: u32 = 1;
+pub(super) const PLANAR: u32 = 1;
 /// Kind of an event that opens a box.
-pub const START: u32 = 2;
+pub(super) const START: u32 = 2;
 
 /// Bits of the primitive index in an event.
-pub const PRIM_BITS: u32 = 30;
+pub(super) const PRIM_BITS: u32 = 30;
 /// The most primitives an exact build may have.
-pub const MAX_PRIMS: usize = 1 << PRIM_BITS;
+pub(super) const MAX_PRIMS: usize = 1 << PRIM_BITS;
 
 /// One event, packed in 64 bits so that integer order is the sweep's order:
 /// ```text
@@ -27,37 +27,37 @@ pub const MAX_PRIMS: usize = 1 << PRIM_BITS;
 /// bits  0..30  primitive index
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub struct Event(u64);
+pub(super) struct Event(u64);
 
 impl Event {
     /// An event of `prim` (below [`MAX_PRIMS`]) at `pos` (not NaN).
     #[inline]
-    pub fn new(pos: f32, kind: u32, prim: u32) -> Event {
+    pub(super) fn new(pos: f32, kind: u32, prim: u32) -> Event {
         debug_assert!((prim as usize) < MAX_PRIMS && kind <= START && !pos.is_nan());
         Event(((order_key(pos) as u64) << 32) | ((kind as u64) << PRIM_BITS) | prim as u64)
     }
 
     /// The position as an order-preserving key.
     #[inline]
-    pub fn key(self) -> u32 {
+    pub(super) fn key(self) -> u32 {
         (self.0 >> 32) as u32
     }
 
     /// The position.
-    #[inline]
-    pub fn pos(self) -> f32 {
+    #[cfg(test)]
+    fn pos(self) -> f32 {
         from_order_key(self.key())
     }
 
     /// END, PLANAR or START.
     #[inline]
-    pub fn kind(self) -> u32 {
+    pub(super) fn kind(self) -> u32 {
         ((self.0 >> PRIM_BITS) & 3) as u32
     }
 
     /// The primitive.
     #[inline]
-    pub fn prim(self) -> u32 {
+    pub(super) fn prim(self) -> u32 {
         (self.0 as u32) & (MAX_PRIMS as u32 - 1)
     }
 }
@@ -65,7 +65,7 @@ impl Event {
 /// The bits of `f` mapped so that unsigned order is float order; `-0` maps
 /// as `+0`, so equal positions have equal keys.
 #[inline]
-pub fn order_key(f: f32) -> u32 {
+pub(super) fn order_key(f: f32) -> u32 {
     let bits = (f + 0.0).to_bits();
     if bits >> 31 == 1 {
         !bits
@@ -76,13 +76,13 @@ pub fn order_key(f: f32) -> u32 {
 
 /// The inverse of [`order_key`].
 #[inline]
-pub fn from_order_key(k: u32) -> f32 {
+pub(super) fn from_order_key(k: u32) -> f32 {
     f32::from_bits(if k >> 31 == 1 { k & 0x7fff_ffff } else { !k })
 }
 
 /// Append the events of `prim` with box `b` on `axis` to `out`.
 #[inline]
-pub fn push_events(out: &mut Vec<Event>, b: &Aabb, axis: usize, prim: u32) {
+pub(super) fn push_events(out: &mut Vec<Event>, b: &Aabb, axis: usize, prim: u32) {
     let (lo, hi) = (b.min[axis], b.max[axis]);
     if lo == hi {
         out.push(Event::new(lo, PLANAR, prim));
@@ -94,7 +94,7 @@ pub fn push_events(out: &mut Vec<Event>, b: &Aabb, axis: usize, prim: u32) {
 
 /// A split plane of the sweep and the side its planar primitives go to.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PlaneSplit {
+pub(super) struct PlaneSplit {
     /// Axis, position and cost.
     pub split: Split,
     /// Primitives lying in the plane go left (else right).
@@ -103,7 +103,7 @@ pub struct PlaneSplit {
 
 impl PlaneSplit {
     /// No split.
-    pub const INVALID: PlaneSplit = PlaneSplit {
+    pub(super) const INVALID: PlaneSplit = PlaneSplit {
         split: Split::INVALID,
         planar_left: true,
     };
@@ -126,7 +126,7 @@ impl PlaneSplit {
 ///
 /// Ties keep the first found (axis x, y, z; lower positions first), so the
 /// result is what a brute-force search in the same order finds.
-pub fn find_best_plane(
+pub(super) fn find_best_plane(
     params: &Params,
     cell: &Aabb,
     n: usize,
@@ -145,7 +145,7 @@ pub fn find_best_plane(
     };
     for (axis, ev) in events.iter().enumerate() {
         // The planes next to the cell's two faces on this axis, in order.
-        let inner = [next_up(cell.min[axis]), next_down(cell.max[axis])];
+        let inner = [cell.min[axis].next_up(), cell.max[axis].next_down()];
         let inner_keys = [order_key(inner[0]), order_key(inner[1])];
         let mut next_inner = 0;
         let (mut left, mut right) = (0usize, n);
@@ -191,28 +191,12 @@ pub fn find_best_plane(
     best
 }
 
-/// The smallest `f32` above `f` (`f` finite or -inf).
-#[inline]
-pub fn next_up(f: f32) -> f32 {
-    -next_down(-f)
-}
-
-/// The largest `f32` below `f` (`f` finite or +inf).
-#[inline]
-pub fn next_down(f: f32) -> f32 {
-    if f == 0.0 {
-        return -f32::from_bits(1);
-    }
-    let bits = f.to_bits();
-    f32::from_bits(if f > 0.0 { bits - 1 } else { bits + 1 })
-}
-
 /// Side of a primitive against the split plane.
-pub const BOTH: u8 = 0;
+pub(super) const BOTH: u8 = 0;
 /// Only in the left child.
-pub const LEFT_ONLY: u8 = 1;
+pub(super) const LEFT_ONLY: u8 = 1;
 /// Only in the right child.
-pub const RIGHT_ONLY: u8 = 2;
+pub(super) const RIGHT_ONLY: u8 = 2;
 
 /// Classify the primitives of a node against `plane` from the events of its
 /// axis: `side[prim]` becomes LEFT_ONLY, RIGHT_ONLY or BOTH, and the
@@ -220,7 +204,7 @@ pub const RIGHT_ONLY: u8 = 2;
 /// event order. The rule is the sweep's: left when the box starts below the
 /// plane, right when it ends above it, a box in the plane on the side the
 /// split chose. Returns how many are left only and right only.
-pub fn classify(
+pub(super) fn classify(
     axis_events: &[Event],
     plane: &PlaneSplit,
     side: &mut [u8],
@@ -267,7 +251,7 @@ pub fn classify(
 /// primitives go to `left` and of RIGHT_ONLY ones to `right`, in order,
 /// merged with the sorted new events of the straddlers (`new_left`,
 /// `new_right`); events of straddlers themselves are dropped.
-pub fn split_axis_events(
+pub(super) fn split_axis_events(
     events: &[Event],
     side: &[u8],
     new_left: &[Event],
@@ -325,10 +309,10 @@ mod tests {
         }
         assert_eq!(order_key(-0.0), order_key(0.0));
         for v in [-1.0f32, -1e-40, 0.0, -0.0, 1e-40, 1.0, 1e30] {
-            assert!(next_down(v) < v && next_up(v) > v, "{v}");
+            assert!(v.next_down() < v && v.next_up() > v, "{v}");
             if v != 0.0 {
-                assert_eq!(order_key(next_up(v)), order_key(v) + 1, "{v}");
-                assert_eq!(order_key(next_down(v)), order_key(v) - 1, "{v}");
+                assert_eq!(order_key(v.next_up()), order_key(v) + 1, "{v}");
+                assert_eq!(order_key(v.next_down()), order_key(v) - 1, "{v}");
             }
         }
     }
@@ -372,7 +356,7 @@ mod tests {
         let best = find_best_plane(&params, &cell, 2, &events_of(&[flat, flat]));
         assert_eq!(
             (best.split.axis, best.split.pos),
-            (2, next_down(1.0)),
+            (2, 1.0f32.next_down()),
             "{best:?}"
         );
         assert!(best.split.cost < params.leaf_cost(2));

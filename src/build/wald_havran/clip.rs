@@ -12,7 +12,6 @@
 
 use glam::{DVec3, Vec3};
 
-use super::events::{next_down, next_up};
 use crate::geometry::Aabb;
 
 /// Relative tolerance of the clipping, as a power of two of the largest
@@ -29,7 +28,7 @@ const MAX_VERTS: usize = 32;
 /// triangle in the cell lies in the box, and the box lies inside both the cell
 /// and the triangle's box. Zero-area triangles get their box clipped to the
 /// cell instead.
-pub fn clip_triangle(tri: &[Vec3; 3], cell: &Aabb) -> Aabb {
+pub(super) fn clip_triangle(tri: &[Vec3; 3], cell: &Aabb) -> Aabb {
     let tri_box = Aabb::from_points(tri);
     let clipped = tri_box.intersection(*cell);
     if clipped.is_empty() {
@@ -137,7 +136,7 @@ impl Polygon {
 fn round_down(x: f64) -> f32 {
     let f = x as f32;
     if f as f64 > x {
-        next_down(f)
+        f.next_down()
     } else {
         f
     }
@@ -148,7 +147,7 @@ fn round_down(x: f64) -> f32 {
 fn round_up(x: f64) -> f32 {
     let f = x as f32;
     if (f as f64) < x {
-        next_up(f)
+        f.next_up()
     } else {
         f
     }
@@ -164,7 +163,7 @@ mod tests {
         for x in [0.1f64, -0.1, 1e-30, -1e-30, 3.0, 1e7 + 0.3, -1e7 - 0.3, 0.0] {
             let (d, u) = (round_down(x), round_up(x));
             assert!((d as f64) <= x && x <= (u as f64), "{x}: {d} {u}");
-            assert!(u == d || next_down(u) == d, "{x}: {d} {u} not adjacent");
+            assert!(u == d || u.next_down() == d, "{x}: {d} {u} not adjacent");
         }
         assert_eq!(round_down(0.5), 0.5);
         assert_eq!(round_up(0.5), 0.5);
