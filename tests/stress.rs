@@ -5,11 +5,12 @@
 mod common;
 
 use common::*;
-use kdray::build::{BuildConfig, Builder};
+use kdray::build::{build_exact, BuildConfig, Builder};
 use kdray::generate;
 use kdray::geometry::{intersect_triangle, RayShear};
 use kdray::kdtree::packet::{ALL_LANES, PACKET_LANES};
 use kdray::kdtree::Node;
+use kdray::testing::TriangleKind;
 use kdray::{Hit, Mesh, NodeTree, Ray, Vec3};
 
 fn builders() -> [Builder; 2] {
@@ -103,6 +104,42 @@ fn degenerate_triangles() {
     check("zero-area mix", &mixed, &aimed(&mixed, 3000));
     let needles = generate::needles(3_000, 5);
     check("needles", &needles, &aimed(&needles, 3000));
+}
+
+#[test]
+fn overlapping_coplanar_triangles_keep_references_bounded() {
+    // Large triangles overlapping in one plane: the root cell is flat, so no
+    // split costs area, and the SAH alone cuts it to the depth cap (137,000
+    // references a triangle, 8 GB and 13 s for these 1,390, before the
+    // bound on reference growth).
+    let mesh = kdray::testing::make_soup(1390, 7, &[TriangleKind::Coplanar], 1.0, Vec3::ZERO);
+    for bound in [BuildConfig::default().max_duplication, 16.0] {
+        let mut config = BuildConfig::default().with_threads(1);
+        config.max_duplication = bound;
+        let mut parallel = config.clone().with_threads(3);
+        parallel.serial_threshold = 0;
+        let trees = [
+            Builder::new(config.clone()).build(&mesh).unwrap(),
+            Builder::new(parallel.clone()).build(&mesh).unwrap(),
+            build_exact(&mesh, &config).unwrap(),
+            build_exact(&mesh, &parallel).unwrap(),
+        ];
+        for (i, tree) in trees.iter().enumerate() {
+            tree.validate(&mesh).unwrap();
+            let refs = tree.stats().refs_per_prim;
+            assert!(
+                refs <= bound as f64,
+                "tree {i}: {refs} references a triangle, bound {bound}"
+            );
+        }
+        let what = format!("coplanar soup, bound {bound}");
+        assert_all_match_brute_force(
+            &what,
+            &mesh,
+            &trees.iter().collect::<Vec<_>>(),
+            &aimed(&mesh, 400),
+        );
+    }
 }
 
 #[test]

@@ -37,6 +37,15 @@ pub struct BuildConfig {
     /// Deepest leaf; `None` means `8 + 1.3 * log2 N` (default). Never more
     /// than 64.
     pub max_depth: Option<usize>,
+    /// The most references per primitive the tree may hold (default 1024,
+    /// at least 1): a split is made only while the product, along its path
+    /// from the root, of each split's children's references over its
+    /// parent's stays at or below this. Real meshes never come near it (the
+    /// shared meshes' paths reach a few dozen at most); it stops the SAH from
+    /// cutting flat cells full of overlapping triangles (where splitting
+    /// costs no area) into millions of references. `f32::INFINITY` turns the
+    /// bound off.
+    pub max_duplication: f32,
     /// Bins per thread for the initial clustering (default 512).
     pub cluster_bins_per_thread: usize,
     /// Clustering makes `threads * cluster_factor` regions (default 1).
@@ -77,6 +86,7 @@ impl BuildConfig {
             sweep_threshold: 32,
             max_leaf_prims: 1,
             max_depth: None,
+            max_duplication: 1024.0,
             cluster_bins_per_thread: 512,
             cluster_factor: 1,
             task_pool_capacity: 256,
@@ -176,6 +186,12 @@ impl BuildConfig {
                 format!("{} is not in 1..=2^20", self.max_leaf_prims),
             );
         }
+        if !(self.max_duplication >= 1.0) {
+            return bad(
+                "max_duplication",
+                format!("{} is not a number >= 1", self.max_duplication),
+            );
+        }
         if let Some(d) = self.max_depth {
             if d > crate::kdtree::MAX_DEPTH {
                 return bad(
@@ -239,6 +255,14 @@ mod tests {
             BuildConfig::default().with_task_pool_capacity(0),
             BuildConfig {
                 max_depth: Some(65),
+                ..BuildConfig::default()
+            },
+            BuildConfig {
+                max_duplication: 0.5,
+                ..BuildConfig::default()
+            },
+            BuildConfig {
+                max_duplication: f32::NAN,
                 ..BuildConfig::default()
             },
         ] {

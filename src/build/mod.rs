@@ -393,7 +393,7 @@ fn build_node_tree(
         prim_base: 0,
         memory: Charged::new(meter, ws_bytes)?,
     };
-    sub.build(scene, scene, LEFT, root, 0, 1)?;
+    sub.build(scene, scene, LEFT, root, 0, 1, 1.0)?;
     ws.stacks[LEFT].release(root);
     meter.charge(ws.nodes.len() * 8 + ws.leaf_prims.len() * 4)?;
     let [node_room, prim_room] = chunks.room();

@@ -55,6 +55,7 @@ struct Offer {
     geom: Aabb,
     depth: usize,
     heap: u32,
+    dup: f32,
     start: usize,
     len: usize,
 }
@@ -185,6 +186,7 @@ impl Spawn for TaskSpawner<'_> {
             geom: child.geom,
             depth: child.depth,
             heap: child.heap,
+            dup: child.dup,
             start,
             len: child.prims.len(),
         };
@@ -431,7 +433,7 @@ pub(crate) fn build_parallel(
         let prim_start = ws.leaf_prims.len();
         let link_start = links.len();
         // The task's cell, geometry and list (in the worker's left stack).
-        let (cell, geom, depth, heap, region, span) = match task.kind {
+        let (cell, geom, depth, heap, dup, region, span) = match task.kind {
             TaskKind::Region(j) => {
                 let j = j as usize;
                 let cell = clusters.cell(&scene, j);
@@ -449,7 +451,10 @@ pub(crate) fn build_parallel(
                 }
                 let mut span = span;
                 ws.stacks[LEFT].shrink(&mut span, count);
-                (cell, geom, region_depth[j], 1u32, j, span)
+                // The clustering's reference growth, shared out so that the
+                // regions' `count / dup` sum to `n` (see `max_duplication`).
+                let dup = (regions * count) as f32 / n.max(1) as f32;
+                (cell, geom, region_depth[j], 1u32, dup, j, span)
             }
             TaskKind::Regions => unreachable!("region tokens are unpacked before a block starts"),
             TaskKind::Spawned(s) => {
@@ -465,6 +470,7 @@ pub(crate) fn build_parallel(
                     o.geom,
                     o.depth,
                     o.heap,
+                    o.dup,
                     s as usize / per_region,
                     span,
                 )
@@ -487,7 +493,7 @@ pub(crate) fn build_parallel(
             prim_base: prim_start,
             memory: Charged::resume(meter, ws_bytes),
         };
-        let result = sub.build(cell, geom, LEFT, span, depth, heap);
+        let result = sub.build(cell, geom, LEFT, span, depth, heap, dup);
         ws.stacks[LEFT].release(span);
         if let Err(e) = result {
             error.lock().get_or_insert(e);

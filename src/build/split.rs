@@ -66,6 +66,13 @@ pub(super) struct Params {
     pub max_leaf_prims: usize,
     /// Deepest leaf.
     pub max_depth: usize,
+    /// The most reference growth a root-to-leaf path may have: the product,
+    /// over its splits, of the children's references over the parent's
+    /// (the references of a node over its primitives' count, so to say). A
+    /// split that would take it higher makes a leaf. Since the sum over all
+    /// leaves of `references / growth` is the primitive count, the tree holds
+    /// at most `max_duplication` references per primitive.
+    pub max_duplication: f32,
 }
 
 impl Params {
@@ -79,7 +86,16 @@ impl Params {
             sweep_threshold: config.sweep_threshold,
             max_leaf_prims: config.max_leaf_prims,
             max_depth: config.max_depth_for(n),
+            max_duplication: config.max_duplication,
         }
+    }
+
+    /// The reference growth below a split of a node of `n` references whose
+    /// children hold `children` references together, on a path whose growth
+    /// was `dup`.
+    #[inline]
+    pub(super) fn grown_duplication(&self, dup: f32, n: usize, children: usize) -> f32 {
+        dup * (children as f32 / n.max(1) as f32)
     }
 
     /// Cost of making a leaf of `n` primitives.

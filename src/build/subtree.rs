@@ -211,6 +211,8 @@ pub(super) struct Child<'a> {
     pub depth: usize,
     /// Its heap position in the subtree being built.
     pub heap: u32,
+    /// The reference growth of its path (see [`Params::max_duplication`]).
+    pub dup: f32,
 }
 
 /// Where a spawned right child hangs in its parent subtree.
@@ -258,7 +260,9 @@ impl<S: Spawn> Subtree<'_, S> {
     /// Build the subtree of `cell` over the list `span` of stack `stack`;
     /// `geom` is the tight box of the list's boxes clipped to the cell;
     /// `depth` counts from the root of the whole tree, `heap` is the node's
-    /// heap position in this subtree (1 at its root).
+    /// heap position in this subtree (1 at its root), `dup` the reference
+    /// growth of the path down to it (see [`Params::max_duplication`]).
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn build(
         &mut self,
         cell: Aabb,
@@ -267,6 +271,7 @@ impl<S: Spawn> Subtree<'_, S> {
         span: Span,
         depth: usize,
         heap: u32,
+        dup: f32,
     ) -> Result<(), Error> {
         let n = span.len();
         // Find the best split, or decide on a leaf.
@@ -289,7 +294,6 @@ impl<S: Spawn> Subtree<'_, S> {
         if !split.is_valid() || split.cost >= self.params.leaf_cost(n) {
             return self.leaf(stack, span);
         }
-        let me = self.push_node(Node::leaf(0, 0))?;
         // The splitting pass: children's lists on top of both stacks.
         let mut lspan = self.ws.stacks[LEFT].alloc(n);
         let mut rspan = self.ws.stacks[RIGHT].alloc(n);
@@ -314,6 +318,17 @@ impl<S: Spawn> Subtree<'_, S> {
         };
         self.ws.stacks[LEFT].shrink(&mut lspan, part.left);
         self.ws.stacks[RIGHT].shrink(&mut rspan, part.right);
+        // A split that takes the path's reference growth past the bound
+        // makes a leaf instead.
+        let child_dup = self
+            .params
+            .grown_duplication(dup, n, part.left + part.right);
+        if child_dup > self.params.max_duplication {
+            self.ws.stacks[RIGHT].release(rspan);
+            self.ws.stacks[LEFT].release(lspan);
+            return self.leaf(stack, span);
+        }
+        let me = self.push_node(Node::leaf(0, 0))?;
         // Every primitive goes to a side, so an empty-space cut-off hands
         // this node's whole list, in order, to its other child: that child
         // is built on this list and its copy freed at once, so a chain of
@@ -349,6 +364,7 @@ impl<S: Spawn> Subtree<'_, S> {
             left_span,
             depth + 1,
             left_heap,
+            child_dup,
         )?;
         if !all_left {
             self.ws.stacks[LEFT].release(lspan);
@@ -367,6 +383,7 @@ impl<S: Spawn> Subtree<'_, S> {
             prims: self.ws.stacks[right_stack].get(right_span),
             depth: depth + 1,
             heap: right_heap,
+            dup: child_dup,
         };
         if !self.spawn.try_spawn(&child, at) {
             self.build(
@@ -376,6 +393,7 @@ impl<S: Spawn> Subtree<'_, S> {
                 right_span,
                 depth + 1,
                 right_heap,
+                child_dup,
             )?;
         }
         if !(all_left || all_right) {

@@ -140,6 +140,7 @@ pub fn build_exact(mesh: &Mesh, config: &BuildConfig) -> Result<KdTree, Error> {
         events,
         count: n,
         depth: 0,
+        dup: 1.0,
     };
     let (nodes, prim_indices) = if parallel {
         build_parallel(
@@ -171,13 +172,15 @@ pub fn build_exact(mesh: &Mesh, config: &BuildConfig) -> Result<KdTree, Error> {
 }
 
 /// A node still to build: its cell, its sorted events per axis, how many
-/// primitives they belong to, and its depth.
+/// primitives they belong to, its depth and the reference growth of its
+/// path (see `Params::max_duplication`).
 #[derive(Debug)]
 struct NodeWork {
     cell: Aabb,
     events: [Vec<Event>; 3],
     count: usize,
     depth: usize,
+    dup: f32,
 }
 
 /// Where a subtree build may hand a node over to another worker.
@@ -241,9 +244,13 @@ impl<'a> Worker<'a> {
         if !plane.split.is_valid() || plane.split.cost >= self.params.leaf_cost(n) {
             return self.leaf(&work);
         }
-        let me = self.push_node(Node::leaf(0, 0))?;
         let Split { axis, pos, .. } = plane.split;
-        let (left, right) = self.split(work, &plane);
+        let (left, right) = match self.split(work, &plane) {
+            Ok(children) => children,
+            // Past the bound on reference growth: a leaf after all.
+            Err(work) => return self.leaf(&work),
+        };
+        let me = self.push_node(Node::leaf(0, 0))?;
         let right = if right.count >= MIN_TASK_PRIMS {
             offer.offer(right)
         } else {
@@ -263,8 +270,13 @@ impl<'a> Worker<'a> {
     }
 
     /// Classify, clip the straddlers and split the event lists, keeping them
-    /// sorted.
-    fn split(&mut self, work: NodeWork, plane: &PlaneSplit) -> (NodeWork, NodeWork) {
+    /// sorted; or give the node back when the split would take its path's
+    /// reference growth past `Params::max_duplication`.
+    fn split(
+        &mut self,
+        work: NodeWork,
+        plane: &PlaneSplit,
+    ) -> Result<(NodeWork, NodeWork), NodeWork> {
         let Split { axis, pos, .. } = plane.split;
         let (left_cell, right_cell) = work.cell.split(axis, pos);
         // Which side each primitive is on, from the split axis's events.
@@ -295,6 +307,12 @@ impl<'a> Worker<'a> {
                 }
             }
         }
+        let dup = self
+            .params
+            .grown_duplication(work.dup, work.count, left_count + right_count);
+        if dup > self.params.max_duplication {
+            return Err(work);
+        }
         for list in self.fresh.iter_mut().flatten() {
             list.sort_unstable();
         }
@@ -311,20 +329,22 @@ impl<'a> Worker<'a> {
         }
         drop(work.events);
         let depth = work.depth + 1;
-        (
+        Ok((
             NodeWork {
                 cell: left_cell,
                 events: left_events,
                 count: left_count,
                 depth,
+                dup,
             },
             NodeWork {
                 cell: right_cell,
                 events: right_events,
                 count: right_count,
                 depth,
+                dup,
             },
-        )
+        ))
     }
 
     /// A leaf of the node's primitives, in index order.
@@ -407,6 +427,7 @@ fn build_parallel(
         events,
         count,
         depth,
+        dup,
     } = root;
     let axes = events.map(Mutex::new);
     pool.for_each_slice(3, |_, range| {
@@ -419,6 +440,7 @@ fn build_parallel(
         events: axes.map(Mutex::into_inner),
         count,
         depth,
+        dup,
     };
 
     // Every subtree is a task; a task offers its big right children.
