@@ -100,8 +100,6 @@ fn median<R>(runs: usize, mut f: impl FnMut() -> R) -> (Timing, R) {
     )
 }
 
-/// The median of some durations.
-
 fn cpu_ms(d: Option<Duration>) -> String {
     d.map_or("n/a".to_owned(), |d| format!("{:.1} ms", ms(d)))
 }

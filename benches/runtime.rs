@@ -14,11 +14,6 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use kdray::metrics::{median_time, ms};
 use kdray_runtime::{TaskContext, TaskPool, WorkerPool};
 
-/// Runs `f` `runs` times (after one untimed warm-up run) and returns the
-/// median wall time.
-
-/// Milliseconds of `d`.
-
 /// The thread counts to report: 1, 2 and the machine's parallelism.
 fn thread_counts() -> Vec<usize> {
     let available = kdray_runtime::hardware_threads();
