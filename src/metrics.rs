@@ -1,8 +1,37 @@
-//! The figures of the benchmark protocol (`../shared/bench-protocol.md`) that
-//! are worth more than one benchmark: the SAH ratio of a tree to the exact
-//! builder's, the hit mismatch of a tree against brute force over a ray set,
-//! the median time of repeated runs, the peak heap bytes of a build, and the
+//! The benchmark protocol and the figures of it that are worth more than
+//! one benchmark: the SAH ratio of a tree to the exact builder's, the hit
+//! mismatch of a tree against brute force over a ray set, medians and the
+//! median time of repeated runs, the peak heap bytes of a build, and the
 //! Pareto front of a time-against-error sweep.
+//!
+//! # The protocol
+//! Every figure kdray reports (`cargo bench`, `kdray bench`) is measured
+//! one way, so that it can be set beside any other builder measured the
+//! same way:
+//! - **Meshes**: the real models of [`PROTOCOL_MESHES`], and scaled ones made
+//!   by 1-to-4 midpoint subdivision applied `k` times
+//!   ([`generate::subdivide_midpoint`](crate::generate::subdivide_midpoint)):
+//!   the bunny at `k = 2` is *bunny-1M* (1,111,216 triangles), at `k = 3`
+//!   *bunny-4M* (4,444,864).
+//! - **The standard view**: `c` the centre of the mesh's box, `r` half its
+//!   diagonal; the eye at `c + normalize(0.3, 0.4, 1) * 2.2 r` looking at
+//!   `c`, up +Y, 45 degrees vertical field of view, a square image (1024 x
+//!   1024 by default), primary rays through pixel centres; one white point
+//!   light of intensity 1 at `eye + (r, 2r, 0)`, one shadow ray per hit
+//!   ([`Camera::standard_view`](crate::render::Camera::standard_view),
+//!   [`Camera::standard_light`](crate::render::Camera::standard_light)).
+//! - **Build figures**: wall time from the triangles in memory to a tree
+//!   ready to trace, the median of at least 5 builds after one warm-up, at 1
+//!   thread and at all threads; the tree's SAH cost with `C_trav` = 1 and
+//!   `C_isect` = 1.5 ([`CostModel::PAPER`](crate::geometry::CostModel::PAPER))
+//!   and its ratio to the exact builder's ([`sah_ratio`]); the build's peak
+//!   heap memory beyond the input, in bytes per triangle ([`peak_bytes`]).
+//! - **Render figures**: Mrays/s of primary rays, and of primary plus shadow
+//!   rays, at all threads, median of 5 frames after one warm-up; time to
+//!   image (one build and one 1024 x 1024 frame with shadows).
+//! - **Error**: the hit mismatch of the standard view's primary rays
+//!   against a brute-force loop over every triangle ([`hit_mismatch`]; the
+//!   target is 0), and the SAH ratio, the price of a fast build.
 //!
 //! ```
 //! use kdray::build::{build_exact, BuildConfig, Builder};

@@ -186,7 +186,7 @@ impl BuildConfig {
                 format!("{} is not in 1..=2^20", self.max_leaf_prims),
             );
         }
-        if !(self.max_duplication >= 1.0) {
+        if self.max_duplication.is_nan() || self.max_duplication < 1.0 {
             return bad(
                 "max_duplication",
                 format!("{} is not a number >= 1", self.max_duplication),

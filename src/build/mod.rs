@@ -346,10 +346,8 @@ impl State {
     /// The pool to build on: the shared one, or a new one when the config
     /// asks for more than one thread; `None` for one thread.
     fn pool(&mut self, config: &BuildConfig) -> Result<Option<&Arc<WorkerPool>>, Error> {
-        if self.pool.is_none() {
-            if kdray_runtime::resolve_threads(config.threads) > 1 {
-                self.pool = Some(Arc::new(WorkerPool::new(config.threads)?));
-            }
+        if self.pool.is_none() && kdray_runtime::resolve_threads(config.threads) > 1 {
+            self.pool = Some(Arc::new(WorkerPool::new(config.threads)?));
         }
         Ok(self.pool.as_ref())
     }

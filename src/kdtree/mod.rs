@@ -178,17 +178,22 @@ impl KdTree {
     /// [`NodeTree::validate_with`]; also that the tree holds exactly the
     /// mesh's triangles.
     pub fn validate(&self, mesh: &Mesh) -> Result<(), Error> {
+        // The triangles belong to the tree as a whole: node 0, its root.
         if self.triangles.len() != mesh.len() {
-            return Err(Error::Geometry(format!(
-                "tree holds {} triangles, mesh has {}",
-                self.triangles.len(),
-                mesh.len()
-            )));
+            return Err(Error::InvalidTree {
+                node: 0,
+                message: format!(
+                    "tree holds {} triangles, mesh has {}",
+                    self.triangles.len(),
+                    mesh.len()
+                ),
+            });
         }
         if let Some(i) = (0..mesh.len()).find(|&i| mesh.triangle(i) != self.triangles[i]) {
-            return Err(Error::Geometry(format!(
-                "triangle {i} of the tree differs from the mesh's"
-            )));
+            return Err(Error::InvalidTree {
+                node: 0,
+                message: format!("triangle {i} of the tree differs from the mesh's"),
+            });
         }
         self.topo
             .validate_with(mesh.len(), |i| mesh.triangle_bounds(i))

@@ -63,9 +63,9 @@ impl Camera {
         )
     }
 
-    /// The standard view of `../shared/bench-protocol.md`: `c` the box centre,
-    /// `r` half its diagonal, eye at `c + normalize(0.3, 0.4, 1) * 2.2 r`
-    /// looking at `c`, up +Y, 45 degrees vertical field of view.
+    /// The benchmark protocol's standard view (see [`crate::metrics`]): `c`
+    /// the box centre, `r` half its diagonal, eye at `c + normalize(0.3, 0.4,
+    /// 1) * 2.2 r` looking at `c`, up +Y, 45 degrees vertical field of view.
     pub fn standard_view(bounds: Aabb, width: u32, height: u32) -> Camera {
         let (c, r) = standard_center_radius(bounds);
         let eye = c + Vec3::new(0.3, 0.4, 1.0).normalize() * 2.2 * r;

@@ -38,10 +38,10 @@ const SURFACE_OFFSET_REL: f32 = 1e-5;
 /// for pixel: packet traversal returns exactly the single-ray answers.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Tracing {
-    /// 4 x 4 packets ([`KdTree::intersect_packet`], [`KdTree::occluded_packet`]).
+    /// 4 x 4 packets ([`KdTree::intersect_packet`](crate::KdTree::intersect_packet), [`KdTree::occluded_packet`](crate::KdTree::occluded_packet)).
     #[default]
     Packets,
-    /// One ray at a time ([`KdTree::intersect`], [`KdTree::occluded`]).
+    /// One ray at a time ([`KdTree::intersect`](crate::KdTree::intersect), [`KdTree::occluded`](crate::KdTree::occluded)).
     SingleRays,
 }
 
@@ -78,7 +78,7 @@ impl Default for RenderSettings {
     }
 }
 
-/// Renders frames of a [`Scene`] through its [`KdTree`] on a worker pool.
+/// Renders frames of a [`Scene`] through its [`KdTree`](crate::KdTree) on a worker pool.
 /// It keeps its task pool and pixel buffer from frame to frame.
 ///
 /// ```
@@ -139,7 +139,7 @@ impl Renderer {
     /// Render one frame of `scene`, whose mesh `tree` was built over, seen
     /// by `camera` (its size is the frame's). `tree` is a [`KdTree`](crate::KdTree) or
     /// anything else [`Traceable`] whose primitive `i` is the scene's
-    /// triangle `i`: [`Layers`](super::Layers) of a static and a dynamic tree,
+    /// triangle `i`: [`Layers`](crate::kdtree::Layers) of a static and a dynamic tree,
     /// say, over the scene that merges their meshes.
     pub fn render<T: Traceable + ?Sized>(
         &mut self,

@@ -134,7 +134,7 @@ impl Scene {
     }
 
     /// A mesh in the default material, with smooth normals derived from
-    /// shared vertices ([`derive_normals`]), no textures and no light.
+    /// shared vertices ([`derive_normals`](super::derive_normals)), no textures and no light.
     pub fn from_mesh(mesh: Mesh) -> Scene {
         let parts = SceneParts {
             mesh,
@@ -146,7 +146,7 @@ impl Scene {
     }
 
     /// The scene with smooth normals derived from its positions
-    /// ([`derive_normals`]) in place of any it had; they are derived again
+    /// ([`derive_normals`](super::derive_normals)) in place of any it had; they are derived again
     /// whenever the positions change ([`Scene::set_positions`]).
     pub fn with_derived_normals(mut self, crease_degrees: f32) -> Scene {
         let mut deriver = NormalDeriver::new(&self.mesh);
