@@ -107,7 +107,8 @@ struct StackChunk<T> {
 pub struct ChunkStack<T: Copy + Default> {
     /// The chunks, in the order they are used.
     chunks: Vec<StackChunk<T>>,
-    /// The chunk allocations come from; chunks after it hold nothing.
+    /// The chunk allocations come from; chunks after it hold nothing, and
+    /// it holds something unless it is the first.
     current: usize,
     /// The size of a new chunk (unless a request is larger).
     chunk_len: usize,
@@ -218,6 +219,10 @@ impl<T: Copy + Default> ChunkStack<T> {
     /// Whether `span` ends where the current chunk's used part ends, i.e. it
     /// is the most recent live allocation.
     fn is_top(&self, span: Span) -> bool {
+        // An empty span holds nothing: freeing it frees nothing, in any order.
+        if span.is_empty() {
+            return true;
+        }
         let end = span.start as usize + span.len as usize;
         match self.chunks.get(span.chunk as usize) {
             Some(chunk) => span.chunk as usize == self.current && chunk.end == end,
@@ -248,6 +253,7 @@ impl<T: Copy + Default> ChunkStack<T> {
         }
         self.used -= freed;
         span.len = new_len as u32;
+        self.step_back_over_empty_chunks();
     }
 
     /// Frees `span`, which must be the most recent live allocation (LIFO).
@@ -270,7 +276,14 @@ impl<T: Copy + Default> ChunkStack<T> {
             chunk.end = span.start as usize;
         }
         self.used -= span.len();
-        // Step back over chunks left empty, to the one the next span follows.
+        self.step_back_over_empty_chunks();
+    }
+
+    /// Step back over chunks left empty, to the one the next span follows,
+    /// so that the current chunk holds the most recent live allocation: a
+    /// list shrunk to nothing at the start of a fresh chunk leaves that
+    /// chunk empty, and the span below it is then the top.
+    fn step_back_over_empty_chunks(&mut self) {
         while self.current > 0 && self.chunks[self.current].end == 0 {
             self.current -= 1;
         }

@@ -202,6 +202,33 @@ fn shrink_gives_back_the_tail() {
 }
 
 #[test]
+fn a_list_shrunk_to_nothing_in_a_fresh_chunk_leaves_the_one_below_on_top() {
+    // A left-first build: a parent's list fills most of chunk 0, its
+    // child's worst-case list opens chunk 1 and the splitting pass writes
+    // nothing into it. The parent's list is then the most recent live
+    // allocation (a debug build checks each release below).
+    let mut stack = ChunkStack::<u32>::new(64);
+    let a = stack.alloc(40);
+    let mut b = stack.alloc(40);
+    assert_eq!(stack.chunk_count(), 2);
+    stack.shrink(&mut b, 0);
+    let c = stack.alloc(10);
+    stack.get_mut(c).fill(7);
+    assert_eq!(stack.get(a).len() + stack.get(c).len(), stack.used());
+    stack.release(c);
+    stack.release(b);
+    stack.release(a);
+    assert_eq!((stack.used(), stack.chunk_count()), (0, 2));
+    // And the same with the empty list released first.
+    let a = stack.alloc(40);
+    let mut b = stack.alloc(40);
+    stack.shrink(&mut b, 0);
+    stack.release(b);
+    stack.release(a);
+    assert_eq!(stack.used(), 0);
+}
+
+#[test]
 #[should_panic(expected = "exceeds")]
 fn shrink_cannot_grow() {
     let mut stack = ChunkStack::<u32>::new(64);
