@@ -18,9 +18,13 @@ use kdray::{generate, KdTree, Mesh};
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator::new();
 
-/// Frames of a moving input, and the first one that must not allocate.
-const FRAMES: usize = 40;
+/// The first frame of a moving input that must not allocate.
 const WARM_UP: usize = 4;
+
+/// Frames of a moving input, over its whole animation.
+fn frames() -> usize {
+    common::campaign(16, 40)
+}
 
 /// Rebuilds of one mesh: the second and later allocate nothing.
 fn same_mesh_every_frame() -> Result<(), String> {
@@ -68,7 +72,7 @@ impl Moving for Deformed {
         self.1.rest().clone()
     }
     fn move_to(&self, frame: usize, mesh: &mut Mesh) {
-        self.1.animate(frame_time(frame, FRAMES), mesh).unwrap();
+        self.1.animate(frame_time(frame, frames()), mesh).unwrap();
     }
 }
 
@@ -98,12 +102,12 @@ fn moving_mesh(input: &dyn Moving, threads: usize) -> Result<(), String> {
     let builder = Builder::new(config.clone());
     let mut mesh = input.rest();
     let mut tree = KdTree::empty();
-    let mut counts = Vec::with_capacity(FRAMES);
-    for frame in 0..FRAMES {
+    let mut counts = Vec::with_capacity(frames());
+    for frame in 0..frames() {
         input.move_to(frame, &mut mesh);
         counts.push(GLOBAL.allocations_during(|| builder.rebuild(&mesh, &mut tree).unwrap()));
         // Memory kept from earlier frames changes nothing in the tree.
-        if frame % 13 == 3 || frame == FRAMES - 1 {
+        if frame % 13 == 3 || frame == frames() - 1 {
             let fresh = Builder::new(config.clone()).build(&mesh).unwrap();
             if fresh != tree {
                 return Err(format!("{what}, frame {frame}: not a fresh builder's tree"));
@@ -114,8 +118,9 @@ fn moving_mesh(input: &dyn Moving, threads: usize) -> Result<(), String> {
     let rays = generate::rays_at(mesh.bounds(), 2_000, 3);
     assert_matches_brute_force(&what, &mesh, &tree, &rays);
     println!(
-        "{what}: heap allocations in frames 0..{WARM_UP} {:?}, in frames {WARM_UP}..{FRAMES} {:?}",
+        "{what}: heap allocations in frames 0..{WARM_UP} {:?}, in frames {WARM_UP}..{} {:?}",
         &counts[..WARM_UP],
+        frames(),
         &counts[WARM_UP..]
     );
     match counts[WARM_UP..].iter().position(|&n| n > 0) {

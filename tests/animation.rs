@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{assert_matches_brute_force, load_shared};
+use common::{assert_matches_brute_force, campaign, load_shared};
 use kdray::build::{BuildConfig, Builder};
 use kdray::generate::{icosphere, rays_at};
 use kdray::kdtree::Traceable;
@@ -15,12 +15,15 @@ use kdray::scene::demo;
 use kdray::scene::Scene;
 use kdray::{Mesh, Ray, Vec3};
 
-const FRAMES: usize = 5;
+/// Frames of each animation, over its whole time range.
+fn frames() -> usize {
+    campaign(3, 5)
+}
 
 /// A few thousand rays at `mesh`: random ones and the standard view's.
 fn rays_for(mesh: &Mesh, seed: u64) -> Vec<Ray> {
     let bounds = mesh.bounds();
-    let mut rays = rays_at(bounds, 2000, seed);
+    let mut rays = rays_at(bounds, campaign(700, 2000), seed);
     rays.extend(Camera::standard_view(bounds, 40, 40).rays());
     rays
 }
@@ -31,8 +34,10 @@ fn check_frames(what: &str, animation: &dyn Animation) {
     let builder = Builder::new(BuildConfig::default().with_threads(2));
     let mut mesh = animation.rest().clone();
     let mut tree = builder.build(&mesh).unwrap();
-    for f in 0..FRAMES {
-        animation.animate(frame_time(f, FRAMES), &mut mesh).unwrap();
+    for f in 0..frames() {
+        animation
+            .animate(frame_time(f, frames()), &mut mesh)
+            .unwrap();
         builder.rebuild(&mesh, &mut tree).unwrap();
         tree.validate(&mesh).unwrap();
         let what = format!("{what}, frame {f}");
@@ -105,8 +110,8 @@ fn the_default_scene_traces_exactly_and_builds_its_static_tree_once() {
     assert_eq!(scene.static_builds(), 0);
     let camera = Camera::from_view(&demo::default_view(), 64, 48);
     let mut renderer = Renderer::new(RenderSettings::default(), 2).unwrap();
-    for f in 0..FRAMES {
-        scene.set_time(frame_time(f, FRAMES)).unwrap();
+    for f in 0..frames() {
+        scene.set_time(frame_time(f, frames())).unwrap();
         scene.rebuild(&builder).unwrap();
         assert_eq!(scene.static_builds(), 1, "frame {f}");
         scene.dynamic_tree().validate(scene.dynamic_mesh()).unwrap();
@@ -185,7 +190,7 @@ fn the_instanced_crowd_traces_as_its_brute_force_and_renders_as_the_flattened_on
     let camera = Camera::from_view(&demo::default_view(), 96, 72);
     let mut renderer = Renderer::new(RenderSettings::default(), 2).unwrap();
     for f in [0, 3] {
-        let time = frame_time(f, FRAMES);
+        let time = frame_time(f, 5);
         for s in [&mut flat, &mut inst] {
             s.set_time(time).unwrap();
             s.rebuild(&builder).unwrap();

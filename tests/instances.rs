@@ -423,7 +423,13 @@ fn bunny_crowd_matches_brute_force_in_both_structures() {
     let bunny = load_shared("stanford-bunny.obj");
     let size = bunny.bounds().extent().max_element();
     let crowd = Crowd::new(bunny, 6, 2.0 * size, 4).unwrap();
-    run_crowd("6 bunnies", &crowd, 300, 24, MAX_EXCEPTIONS);
+    run_crowd(
+        "6 bunnies",
+        &crowd,
+        campaign(150, 300),
+        campaign(16, 24),
+        MAX_EXCEPTIONS,
+    );
 }
 
 /// A crowd of `count` copies of `model` (seed 5), its two-level structure

@@ -23,8 +23,8 @@ fn check(what: &str, mesh: &Mesh, rays: &[Ray]) {
 fn shared_meshes_match_brute_force() {
     for name in SHARED_MESHES {
         let mesh = load_shared(name);
-        let mut rays = standard_rays(&mesh, 256);
-        rays.extend(generate::rays_at(mesh.bounds(), 10_000, 7));
+        let mut rays = standard_rays(&mesh, campaign(64, 256));
+        rays.extend(generate::rays_at(mesh.bounds(), campaign(2_000, 10_000), 7));
         check(name, &mesh, &rays);
     }
 }

@@ -63,8 +63,8 @@ impl Reference {
 fn every_thread_count_matches_brute_force_on_shared_meshes() {
     for name in SHARED_MESHES {
         let mesh = load_shared(name);
-        let mut rays = standard_rays(&mesh, 256);
-        rays.extend(generate::rays_at(mesh.bounds(), 10_000, 7));
+        let mut rays = standard_rays(&mesh, campaign(64, 256));
+        rays.extend(generate::rays_at(mesh.bounds(), campaign(2_000, 10_000), 7));
         let reference = Reference::new(&mesh, rays);
         for threads in [1, 2, 3, 4, 8] {
             let tree = Builder::new(config(threads)).build(&mesh).unwrap();

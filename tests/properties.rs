@@ -5,8 +5,18 @@ use kdray::build::{BuildConfig, Builder};
 use kdray::testing::{assert_tree_matches_brute_force, build_config, rays_for, soup};
 use proptest::prelude::*;
 
+/// Cases per property: `PROPTEST_CASES` when set, else 48, or 256 in the
+/// full campaign (`KDRAY_TEST_FULL`, as `.ci/run` sets it).
+fn cases() -> u32 {
+    let full = std::env::var_os("KDRAY_TEST_FULL").is_some_and(|v| v != "0");
+    std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(if full { 256 } else { 48 })
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: cases(), ..ProptestConfig::default() })]
 
     #[test]
     fn serial_trees_match_brute_force(

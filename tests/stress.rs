@@ -50,8 +50,8 @@ fn bunny_at_extreme_scales_and_offsets() {
         ("translated by 1e6", 1.0, Vec3::splat(1e6)),
     ] {
         let mesh = bunny.transformed(scale, offset).unwrap();
-        let mut rays = standard_rays(&mesh, 96);
-        rays.extend(aimed(&mesh, 3000));
+        let mut rays = standard_rays(&mesh, campaign(32, 96));
+        rays.extend(aimed(&mesh, campaign(500, 3000)));
         check(what, &mesh, &rays);
     }
 }
@@ -356,8 +356,9 @@ fn closed_mesh_through_every_shared_vertex() {
 #[test]
 fn fandisk_standard_view_has_no_mismatch() {
     let mesh = load_shared("fandisk.obj");
-    let rays = standard_rays(&mesh, 512);
-    check("fandisk 512x512", &mesh, &rays);
+    let size = campaign(192, 512);
+    let rays = standard_rays(&mesh, size);
+    check(&format!("fandisk {size}x{size}"), &mesh, &rays);
 }
 
 #[test]

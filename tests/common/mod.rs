@@ -22,6 +22,23 @@ pub fn load_shared(name: &str) -> Mesh {
     kdray::scene::obj::load_mesh(shared_path(name)).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
+/// True for the full campaign (`KDRAY_TEST_FULL` set, as `.ci/run` sets
+/// it): the suites then trace every ray and every frame they were written
+/// with. Unset, each runs the same checks on a smaller sample (fewer rays,
+/// frames and cases), so `cargo test` stays quick on a laptop.
+pub fn full_campaign() -> bool {
+    std::env::var_os("KDRAY_TEST_FULL").is_some_and(|v| v != "0")
+}
+
+/// `light` in the default run, `full` in the full campaign.
+pub fn campaign<T>(light: T, full: T) -> T {
+    if full_campaign() {
+        full
+    } else {
+        light
+    }
+}
+
 /// The standard view's primary rays at `size` x `size`.
 pub fn standard_rays(mesh: &Mesh, size: u32) -> Vec<Ray> {
     Camera::standard_view(mesh.bounds(), size, size)
