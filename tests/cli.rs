@@ -369,7 +369,7 @@ fn bench_quick_on_a_tiny_mesh() {
             "### tiny: sweep at 2 threads",
             "| bins | 8 |",
             "| skipping | off |",
-            "| exact threshold | 512 |",
+            "| sweep threshold | 512 |",
             "| cluster k | 4 |",
             "| task pool | 1 |",
             "| builder | build_exact | ",
@@ -392,7 +392,7 @@ fn bench_quick_on_a_tiny_mesh() {
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
-    assert_eq!(rows.len(), 3 + 19, "3 figure rows and 19 sweep points");
+    assert_eq!(rows.len(), 3 + 18, "3 figure rows and 18 sweep points");
     for row in &rows {
         assert_eq!(row.len(), header.len(), "{row:?}");
         assert_eq!(row[col("mismatch")], "0", "{row:?}");

@@ -120,7 +120,7 @@ pub fn print_sweep(case: &Case, points: &[SweepPoint]) {
         if threads == 1 { "" } else { "s" }
     );
     println!(
-        "One knob changed at a time from the fast preset (32 bins, skipping on, exact SAH \
+        "One knob changed at a time from the fast preset (32 bins, skipping on, exact SAH sweep \
          at 32 primitives and below, cluster k 1, task pool 256). * marks the Pareto front \
          of build ms against SAH ratio.\n"
     );
