@@ -276,7 +276,7 @@ fn read_config(input: &mut Input) -> BuildConfig {
     let mut config = match input.u8() % 3 {
         0 => BuildConfig::fast(),
         1 => BuildConfig::balanced(),
-        // What the removed `BuildConfig::default()` preset was, so the corpus
+        // What the removed `BuildConfig::exact()` preset was, so the corpus
         // decodes to the configurations it was found with.
         _ => {
             let mut c = BuildConfig::fast().with_bins(256).with_skipping(false);
@@ -346,6 +346,13 @@ fn read_config(input: &mut Input) -> BuildConfig {
         config.memory_budget = match input.u32() {
             u32::MAX => None,
             v => Some(v as usize),
+        };
+    }
+    if set(15) {
+        // From below 1 (an error) through small bounds to none at all.
+        config.max_duplication = match input.u8() {
+            255 => f32::INFINITY,
+            v => v as f32 / 16.0,
         };
     }
     config

@@ -101,10 +101,10 @@ impl NodeTree {
         &self.prim_indices[start..start + leaf.prim_count() as usize]
     }
 
-    /// Mutable parts, for the builder and for tests that corrupt a tree on
-    /// purpose to see the validator catch it.
-    #[doc(hidden)]
-    pub fn parts_mut(&mut self) -> (&mut Vec<Node>, &mut Vec<u32>, &mut Aabb) {
+    /// Mutable parts, for tests that corrupt a tree on purpose to see the
+    /// validator catch it (a user corrupts one with [`NodeTree::from_parts`]).
+    #[cfg(test)]
+    pub(crate) fn parts_mut(&mut self) -> (&mut Vec<Node>, &mut Vec<u32>, &mut Aabb) {
         (&mut self.nodes, &mut self.prim_indices, &mut self.bounds)
     }
 }
