@@ -80,7 +80,7 @@ impl Node {
 
     /// Rewrite the right child index (used when subtrees are merged).
     #[inline]
-    pub fn set_right_child(&mut self, right: u32) {
+    pub(crate) fn set_right_child(&mut self, right: u32) {
         debug_assert!(!self.is_leaf());
         debug_assert!(right <= MAX_NODE_FIELD);
         self.word0 = (right << 2) | (self.word0 & 3);
@@ -100,7 +100,7 @@ impl Node {
 
     /// Rewrite the offset of a leaf (used when subtrees are merged).
     #[inline]
-    pub fn set_prim_offset(&mut self, offset: u32) {
+    pub(crate) fn set_prim_offset(&mut self, offset: u32) {
         debug_assert!(self.is_leaf());
         self.word1 = offset;
     }

@@ -31,7 +31,7 @@
 //! # Ok::<(), kdray::Error>(())
 //! ```
 
-pub mod camera;
+mod camera;
 pub mod color;
 mod frame;
 mod renderer;
