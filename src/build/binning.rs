@@ -9,7 +9,9 @@
 //! Adaptive skipping bins only every `l`-th primitive, `l = max(1,
 //! floor(log10 N))`, and scales the counts back.
 
-use super::prims::PrimBoxes;
+use glam::{BVec3A, Vec3A};
+
+use super::prims::{PrimBox, PrimBoxes};
 use super::split::{Params, Split};
 use crate::geometry::Aabb;
 
@@ -35,11 +37,11 @@ struct FaceCounts {
 impl FaceCounts {
     /// The counts for the face at `face` on axis `a`, the upper one when
     /// `upper`.
-    fn of(boxes: &PrimBoxes, prims: &[u32], a: usize, face: f32, upper: bool) -> FaceCounts {
-        let (lo, hi) = (&boxes.min[a], &boxes.max[a]);
+    fn of(boxes: &[PrimBox], prims: &[u32], a: usize, face: f32, upper: bool) -> FaceCounts {
         let (mut reaching, mut lying) = (0, 0);
         for &p in prims {
-            let (l, h) = (lo[p as usize], hi[p as usize]);
+            let b = &boxes[p as usize];
+            let (l, h) = (b.lo[a], b.hi[a]);
             let (reach, lie) = if upper {
                 (h >= face, l >= face)
             } else {
@@ -63,6 +65,7 @@ pub(super) fn find_split_binned(
     geom: &Aabb,
     counts: &mut [u32],
 ) -> Split {
+    let boxes = boxes.as_slice();
     let bins = params.bins;
     let counts = &mut counts[..6 * bins];
     counts.fill(0);
@@ -71,41 +74,37 @@ pub(super) fn find_split_binned(
     // Bin index of a coordinate x on axis a: (x - geom.min) * scale, clamped.
     // Clamping does the clipping to the cell: a box reaching past the
     // geometry box (and so past the cell) lands in the first or last bin.
-    let mut scale = [0.0f32; 3];
-    for (a, s) in scale.iter_mut().enumerate() {
-        let e = geom.max[a] - geom.min[a];
-        *s = if e > 0.0 { bins as f32 / e } else { 0.0 };
-    }
-    let top = (bins - 1) as f32;
+    let extent = Vec3A::from(geom.max) - Vec3A::from(geom.min);
+    let scale = Vec3A::select(
+        extent.cmpgt(Vec3A::ZERO),
+        Vec3A::splat(bins as f32) / extent,
+        Vec3A::ZERO,
+    );
+    let origin = Vec3A::from(geom.min);
+    let top = Vec3A::splat((bins - 1) as f32);
+    let bin = |x: Vec3A| ((x - origin) * scale).clamp(Vec3A::ZERO, top).as_uvec3();
     let (min_counts, max_counts) = counts.split_at_mut(3 * bins);
     let (min_x, rest) = min_counts.split_at_mut(bins);
     let (min_y, min_z) = rest.split_at_mut(bins);
     let (max_x, rest) = max_counts.split_at_mut(bins);
     let (max_y, max_z) = rest.split_at_mut(bins);
-    let (gx, gy, gz) = (geom.min.x, geom.min.y, geom.min.z);
-    let [bx0, by0, bz0] = &boxes.min;
-    let [bx1, by1, bz1] = &boxes.max;
-    let bin = |x: f32, origin: f32, scale: f32| ((x - origin) * scale).clamp(0.0, top) as usize;
-    let (cmin, cmax) = (cell.min, cell.max);
-    // Bin the primitives of this node on all three axes, and count those
-    // that reach the cell's faces (for the planes just inside them).
+    let (cmin, cmax) = (Vec3A::from(cell.min), Vec3A::from(cell.max));
+    // Bin the primitives of this node on all three axes, and note whether
+    // any lies in a face of the cell (for the planes just inside them).
     let mut binned = 0usize;
-    let (mut in_min_face, mut in_max_face) = ([false; 3], [false; 3]);
+    let (mut in_min_face, mut in_max_face) = (BVec3A::FALSE, BVec3A::FALSE);
     for &p in prims.iter().step_by(stride) {
-        let p = p as usize;
+        let b = &boxes[p as usize];
         binned += 1;
-        min_x[bin(bx0[p], gx, scale[0])] += 1;
-        min_y[bin(by0[p], gy, scale[1])] += 1;
-        min_z[bin(bz0[p], gz, scale[2])] += 1;
-        max_x[bin(bx1[p], gx, scale[0])] += 1;
-        max_y[bin(by1[p], gy, scale[1])] += 1;
-        max_z[bin(bz1[p], gz, scale[2])] += 1;
-        let lo = [bx0[p], by0[p], bz0[p]];
-        let hi = [bx1[p], by1[p], bz1[p]];
-        for a in 0..3 {
-            in_min_face[a] |= hi[a] <= cmin[a];
-            in_max_face[a] |= lo[a] >= cmax[a];
-        }
+        let (lo, hi) = (bin(b.lo), bin(b.hi));
+        min_x[lo.x as usize] += 1;
+        min_y[lo.y as usize] += 1;
+        min_z[lo.z as usize] += 1;
+        max_x[hi.x as usize] += 1;
+        max_y[hi.y as usize] += 1;
+        max_z[hi.z as usize] += 1;
+        in_min_face |= b.hi.cmple(cmin);
+        in_max_face |= b.lo.cmpge(cmax);
     }
     let weight = n as f32 / binned.max(1) as f32;
     let inv_area = 1.0 / cell.surface_area();
@@ -125,7 +124,7 @@ pub(super) fn find_split_binned(
         // counts are exact, from a pass over every primitive: an estimate
         // that missed the few boxes reaching the face would see an empty
         // side and peel the cell one ulp at a time.
-        if in_min_face[a] {
+        if in_min_face.test(a) {
             let f = FaceCounts::of(boxes, prims, a, cell.min[a], false);
             best.keep_better(params.candidate(
                 cell,
@@ -136,7 +135,7 @@ pub(super) fn find_split_binned(
                 (n - f.lying) as f32,
             ));
         }
-        if in_max_face[a] {
+        if in_max_face.test(a) {
             let f = FaceCounts::of(boxes, prims, a, cell.max[a], true);
             best.keep_better(params.candidate(
                 cell,

@@ -72,9 +72,9 @@ pub(super) fn bin_slice(
         0.0
     };
     let top = (bins - 1) as f32;
-    let (mins, maxs) = (&boxes.min[axis][range.clone()], &boxes.max[axis][range]);
     let (min_bins, max_bins) = counts.split_at_mut(bins);
-    for (&lo, &hi) in mins.iter().zip(maxs) {
+    for b in &boxes.as_slice()[range] {
+        let (lo, hi) = (b.lo[axis], b.hi[axis]);
         min_bins[((lo - lo_edge) * scale).clamp(0.0, top) as usize] += 1;
         max_bins[((hi - lo_edge) * scale).clamp(0.0, top) as usize] += 1;
     }
@@ -143,7 +143,7 @@ mod tests {
         assert_eq!(c.regions(), 4);
         for j in 0..4 {
             let inside = (0..n)
-                .filter(|&i| c.contains(j, boxes.min[0][i], boxes.max[0][i]))
+                .filter(|&i| c.contains(j, boxes.get(i).lo.x, boxes.get(i).hi.x))
                 .count();
             assert!((2300..2800).contains(&inside), "region {j} has {inside}");
         }

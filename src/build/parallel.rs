@@ -20,7 +20,7 @@ use parking_lot::Mutex;
 
 use super::cluster::{bin_slice, choose_planes, Clusters};
 use super::memory::{grow_to, reserve_in_tree, Charged, MemoryMeter};
-use super::prims::PrimBoxes;
+use super::prims::{PrimBox, PrimBoxes};
 use super::split::Params;
 use super::subtree::{Child, LinkPoint, SharedChunks, Spawn, Subtree, Workspace, LEFT};
 use super::BuildConfig;
@@ -296,26 +296,15 @@ pub(crate) fn parallel_bounds(
     boxes: &mut PrimBoxes,
 ) -> Aabb {
     boxes.resize(n);
-    let [x0, y0, z0] = &mut boxes.min;
-    let [x1, y1, z1] = &mut boxes.max;
-    let chunks = x0
-        .chunks_mut(CHUNK)
-        .zip(y0.chunks_mut(CHUNK))
-        .zip(z0.chunks_mut(CHUNK))
-        .zip(x1.chunks_mut(CHUNK))
-        .zip(y1.chunks_mut(CHUNK))
-        .zip(z1.chunks_mut(CHUNK))
-        .enumerate();
-    let chunks = Mutex::new(chunks);
+    let chunks = Mutex::new(boxes.as_mut_slice().chunks_mut(CHUNK).enumerate());
     let scene = Mutex::new(Aabb::EMPTY);
     pool.broadcast(|_| {
         let mut local = Aabb::EMPTY;
         // Take chunks until none is left: each is written by one worker.
-        while let Some((c, (((((x0, y0), z0), x1), y1), z1))) = chunks.lock().next() {
-            for k in 0..x0.len() {
+        while let Some((c, chunk)) = chunks.lock().next() {
+            for (k, slot) in chunk.iter_mut().enumerate() {
                 let b = bounds(c * CHUNK + k);
-                (x0[k], y0[k], z0[k]) = (b.min.x, b.min.y, b.min.z);
-                (x1[k], y1[k], z1[k]) = (b.max.x, b.max.y, b.max.z);
+                *slot = PrimBox::from(b);
                 local = local.union(b);
             }
         }
@@ -440,15 +429,16 @@ pub(crate) fn build_parallel(
                 let span = ws.stacks[LEFT].alloc(n);
                 let list = ws.stacks[LEFT].get_mut(span);
                 let mut count = 0;
-                let mut geom = Aabb::EMPTY;
-                let (mins, maxs) = (&boxes.min[axis], &boxes.max[axis]);
-                for i in 0..n {
-                    if clusters.contains(j, mins[i], maxs[i]) {
+                let mut geom = PrimBox::default();
+                let cell_box = PrimBox::from(cell);
+                for (i, b) in boxes.as_slice().iter().enumerate() {
+                    if clusters.contains(j, b.lo[axis], b.hi[axis]) {
                         list[count] = i as u32;
                         count += 1;
-                        geom = geom.union(boxes.get(i).intersection(cell));
+                        geom = geom.union(&b.clip(&cell_box));
                     }
                 }
+                let geom = geom.aabb();
                 let mut span = span;
                 ws.stacks[LEFT].shrink(&mut span, count);
                 // The clustering's reference growth, shared out so that the

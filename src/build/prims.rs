@@ -1,57 +1,109 @@
-//! Primitive boxes as structure-of-arrays: six `f32` arrays, so the binning
-//! and splitting passes stream exactly the coordinates they read.
+//! Primitive boxes as an array of structures: each box is its lower and
+//! upper corner as two SIMD vectors (32 bytes, 16-aligned), so a pass that
+//! reads a primitive's box loads one half cache line instead of touching six
+//! arrays.
+
+use glam::Vec3A;
 
 use crate::geometry::Aabb;
 
-/// The boxes of all primitives, one array per coordinate.
+/// One primitive's box: corners as SIMD lanes (the fourth lane unused).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C)]
+pub(super) struct PrimBox {
+    /// The lower corner.
+    pub(super) lo: Vec3A,
+    /// The upper corner.
+    pub(super) hi: Vec3A,
+}
+
+impl Default for PrimBox {
+    fn default() -> Self {
+        PrimBox::from(Aabb::EMPTY)
+    }
+}
+
+impl From<Aabb> for PrimBox {
+    #[inline]
+    fn from(b: Aabb) -> PrimBox {
+        PrimBox {
+            lo: b.min.into(),
+            hi: b.max.into(),
+        }
+    }
+}
+
+impl PrimBox {
+    /// The box as an [`Aabb`].
+    #[inline]
+    pub(super) fn aabb(&self) -> Aabb {
+        Aabb::new(self.lo.into(), self.hi.into())
+    }
+
+    /// The common part of this box and `cell`.
+    #[inline]
+    pub(super) fn clip(&self, cell: &PrimBox) -> PrimBox {
+        PrimBox {
+            lo: self.lo.max(cell.lo),
+            hi: self.hi.min(cell.hi),
+        }
+    }
+
+    /// The smallest box holding both.
+    #[inline]
+    pub(super) fn union(&self, other: &PrimBox) -> PrimBox {
+        PrimBox {
+            lo: self.lo.min(other.lo),
+            hi: self.hi.max(other.hi),
+        }
+    }
+}
+
+/// The boxes of all primitives, in primitive order.
 #[derive(Clone, Debug, Default)]
 pub(super) struct PrimBoxes {
-    /// Lower corners, per axis.
-    pub min: [Vec<f32>; 3],
-    /// Upper corners, per axis.
-    pub max: [Vec<f32>; 3],
+    boxes: Vec<PrimBox>,
 }
 
 impl PrimBoxes {
     /// Number of primitives.
     #[inline]
     pub(super) fn len(&self) -> usize {
-        self.min[0].len()
+        self.boxes.len()
     }
 
-    /// Resize every array to `n` (keeping capacity, so a rebuild of the same
-    /// size allocates nothing).
+    /// Resize to `n` boxes (keeping capacity, so a rebuild of the same size
+    /// allocates nothing).
     pub(super) fn resize(&mut self, n: usize) {
-        for a in self.min.iter_mut().chain(self.max.iter_mut()) {
-            a.resize(n, 0.0);
-        }
+        self.boxes.resize(n, PrimBox::default());
+    }
+
+    /// The boxes.
+    #[inline]
+    pub(super) fn as_slice(&self) -> &[PrimBox] {
+        &self.boxes
+    }
+
+    /// The boxes, to fill.
+    #[inline]
+    pub(super) fn as_mut_slice(&mut self) -> &mut [PrimBox] {
+        &mut self.boxes
     }
 
     /// The box of primitive `i`.
     #[inline]
-    pub(super) fn get(&self, i: usize) -> Aabb {
-        Aabb::new(
-            glam::Vec3::new(self.min[0][i], self.min[1][i], self.min[2][i]),
-            glam::Vec3::new(self.max[0][i], self.max[1][i], self.max[2][i]),
-        )
-    }
-
-    /// Store the box of primitive `i`.
-    #[inline]
-    pub(super) fn set(&mut self, i: usize, b: Aabb) {
-        for a in 0..3 {
-            self.min[a][i] = b.min[a];
-            self.max[a][i] = b.max[a];
-        }
+    #[cfg(test)]
+    pub(super) fn get(&self, i: usize) -> &PrimBox {
+        &self.boxes[i]
     }
 
     /// Fill the boxes from a bounds function, serially; returns the union.
     pub(super) fn fill(&mut self, n: usize, mut bounds: impl FnMut(usize) -> Aabb) -> Aabb {
         self.resize(n);
         let mut scene = Aabb::EMPTY;
-        for i in 0..n {
+        for (i, slot) in self.boxes.iter_mut().enumerate() {
             let b = bounds(i);
-            self.set(i, b);
+            *slot = PrimBox::from(b);
             scene = scene.union(b);
         }
         scene

@@ -12,7 +12,7 @@
 //! references it, which is what exact traversal needs.
 
 use super::config::BuildConfig;
-use super::prims::PrimBoxes;
+use super::prims::{PrimBox, PrimBoxes};
 use crate::geometry::{Aabb, CostModel};
 
 /// A candidate plane and its SAH cost. An invalid split has infinite cost.
@@ -190,26 +190,33 @@ pub(super) fn split_prims(
 ) -> Partition {
     let (axis, pos) = (split.axis, split.pos);
     let (left_cell, right_cell) = cell.split(axis, pos);
+    let boxes = boxes.as_slice();
+    let (cell_box, left_box, right_box) = (
+        PrimBox::from(*cell),
+        PrimBox::from(left_cell),
+        PrimBox::from(right_cell),
+    );
     let (mut nl, mut nr) = (0usize, 0usize);
-    let mut left_geom = Aabb::EMPTY;
-    let mut right_geom = Aabb::EMPTY;
+    let mut left_geom = PrimBox::default();
+    let mut right_geom = PrimBox::default();
     // Write both lists and grow both geometry boxes in one pass.
     for &p in prims {
-        let b = boxes.get(p as usize).intersection(*cell);
-        let (lo, hi) = (b.min[axis], b.max[axis]);
+        let b = boxes[p as usize].clip(&cell_box);
+        let (lo, hi) = (b.lo[axis], b.hi[axis]);
         let goes_left = lo < pos || (lo == pos && hi == pos);
         let goes_right = hi > pos;
         if goes_left {
             left_out[nl] = p;
             nl += 1;
-            left_geom = left_geom.union(b.intersection(left_cell));
+            left_geom = left_geom.union(&b.clip(&left_box));
         }
         if goes_right {
             right_out[nr] = p;
             nr += 1;
-            right_geom = right_geom.union(b.intersection(right_cell));
+            right_geom = right_geom.union(&b.clip(&right_box));
         }
     }
+    let (left_geom, right_geom) = (left_geom.aabb(), right_geom.aabb());
     // Move the plane into the empty space between the children (any
     // position between the left geometry's top and the right's bottom keeps
     // both lists valid); take the end with the lower SAH.

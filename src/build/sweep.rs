@@ -78,13 +78,15 @@ pub(super) fn find_split_sweep(
     let inv_area = 1.0 / cell.surface_area();
     let mut best = Split::INVALID;
     let events = &mut scratch.events;
+    let boxes = boxes.as_slice();
     for a in 0..3 {
         let (cmin, cmax) = (cell.min[a], cell.max[a]);
         // The clipped boxes' events on this axis.
         events.clear();
         for &p in prims {
-            let lo = boxes.min[a][p as usize].max(cmin);
-            let hi = boxes.max[a][p as usize].min(cmax);
+            let b = &boxes[p as usize];
+            let lo = b.lo[a].max(cmin);
+            let hi = b.hi[a].min(cmax);
             if lo == hi {
                 events.push(event(lo, PLANAR));
             } else {
@@ -146,11 +148,8 @@ fn find_split_sweep_brute(params: &Params, boxes: &PrimBoxes, prims: &[u32], cel
     let mut best = Split::INVALID;
     for a in 0..3 {
         let clip = |p: u32| {
-            let p = p as usize;
-            (
-                boxes.min[a][p].max(cell.min[a]),
-                boxes.max[a][p].min(cell.max[a]),
-            )
+            let b = boxes.get(p as usize);
+            (b.lo[a].max(cell.min[a]), b.hi[a].min(cell.max[a]))
         };
         // The planes one ulp inside the faces, when boxes lie in them.
         let n = prims.len();
@@ -228,7 +227,7 @@ mod tests {
             // A node's boxes overlap its cell (the splitting pass sees to it).
             let prims: Vec<u32> = (0..n as u32)
                 .filter(|&p| {
-                    let b = boxes.get(p as usize);
+                    let b = boxes.get(p as usize).aabb();
                     b.min.cmple(cell.max).all() && b.max.cmpge(cell.min).all()
                 })
                 .collect();
