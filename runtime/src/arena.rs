@@ -79,6 +79,26 @@ impl Span {
         self.len == 0
     }
 
+    /// The `len` elements of this span from its element `offset` on: a view
+    /// of part of it, to read and write through the stack that made it.
+    /// Only the whole span is released, never a part.
+    ///
+    /// # Panics
+    ///
+    /// If the part does not lie within the span.
+    pub fn sub(&self, offset: u32, len: u32) -> Span {
+        assert!(
+            offset.checked_add(len).is_some_and(|end| end <= self.len),
+            "Span::sub: {offset}+{len} is not within a span of {}",
+            self.len
+        );
+        Span {
+            chunk: self.chunk,
+            start: self.start + offset,
+            len,
+        }
+    }
+
     /// The span's element range within its chunk.
     fn range(&self) -> std::ops::Range<usize> {
         self.start as usize..self.start as usize + self.len as usize

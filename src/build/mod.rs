@@ -17,6 +17,7 @@ mod config;
 mod memory;
 mod parallel;
 mod prims;
+mod small;
 mod split;
 mod subtree;
 mod sweep;

@@ -161,6 +161,11 @@ struct TaskSpawner<'a> {
 }
 
 impl Spawn for TaskSpawner<'_> {
+    fn may_spawn(&self, heap: u32) -> bool {
+        // The right child of the node at `heap`, the first below it offered.
+        heap.saturating_mul(2).saturating_add(1) < self.heap_limit
+    }
+
     fn try_spawn(&mut self, child: &Child<'_>, at: LinkPoint) -> bool {
         if child.heap >= self.heap_limit {
             return false;
@@ -263,12 +268,13 @@ impl ParallelState {
     fn recycle(&mut self, config: &BuildConfig) -> Result<(), Error> {
         // What the frame made in all, and the most index lists any worker
         // held at once: any worker may get the largest task.
-        let (mut made, mut stack_peak) = ([0; 2], 0);
+        let (mut made, mut stack_peak) = ([0; 2], [0; 2]);
         for w in &mut self.workers {
             let ws = &w.get_mut().ws;
             let [nodes, prims] = ws.made();
             made = [made[0] + nodes, made[1] + prims];
-            stack_peak = stack_peak.max(ws.stack_peak());
+            let [lists, events] = ws.stack_peak();
+            stack_peak = [stack_peak[0].max(lists), stack_peak[1].max(events)];
         }
         self.chunks.prepare(made, self.workers.len())?;
         for w in &mut self.workers {

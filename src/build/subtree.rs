@@ -20,6 +20,7 @@ use kdray_runtime::{ChunkPool, ChunkReserve, ChunkStack, Span};
 use super::binning::find_split_binned;
 use super::memory::{grow_to, Charged};
 use super::prims::PrimBoxes;
+use super::small::SmallScratch;
 use super::split::{split_prims, Params, Split};
 use super::sweep::{find_split_sweep, SweepScratch};
 use crate::geometry::Aabb;
@@ -34,6 +35,9 @@ pub(super) const RIGHT: usize = 1;
 /// Elements per chunk of the index-list stacks (a larger list gets a chunk
 /// of its own size).
 const STACK_CHUNK: usize = 1 << 16;
+
+/// Events per chunk of the small-node builder's event stack.
+const EVENT_CHUNK: usize = 1 << 14;
 
 /// log2 of the elements per chunk of the node and leaf-reference pools:
 /// small, so that the partly empty last chunk of each worker costs little
@@ -54,8 +58,13 @@ pub(super) struct Workspace {
     pub counts: Vec<u32>,
     /// Exact-SAH sweep scratch.
     pub sweep: SweepScratch,
-    /// The live elements each stack is kept room for (in its first chunk).
-    stack_room: usize,
+    /// The sorted event lists of the small-node builder (see `small.rs`).
+    pub events: ChunkStack<u64>,
+    /// The small-node builder's per-primitive scratch.
+    pub small: SmallScratch,
+    /// The live elements each index-list stack, and the event stack, is kept
+    /// room for (in its first chunk).
+    stack_room: [usize; 2],
 }
 
 /// A workspace with chunks of its own.
@@ -71,18 +80,21 @@ impl Workspace {
         [self.nodes.len(), self.leaf_prims.len()]
     }
 
-    /// The most elements either index-list stack has held at once, over
-    /// every frame so far.
-    pub(super) fn stack_peak(&self) -> usize {
-        self.stacks[LEFT]
-            .peak_used()
-            .max(self.stacks[RIGHT].peak_used())
+    /// The most elements either index-list stack, and the event stack, has
+    /// held at once, over every frame so far.
+    pub(super) fn stack_peak(&self) -> [usize; 2] {
+        [
+            self.stacks[LEFT]
+                .peak_used()
+                .max(self.stacks[RIGHT].peak_used()),
+            self.events.peak_used(),
+        ]
     }
 
     /// Forget the last frame's contents, keeping the memory, and make room
     /// for `bins` bins, exact sweeps over `sweep_threshold` primitives, and
-    /// index lists of `stack_peak` elements live at once in one chunk of
-    /// each stack, with headroom when that passes the room (see
+    /// index lists and events of `stack_peak` elements live at once in one
+    /// chunk of each stack, with headroom when that passes the room (see
     /// [`grow_to`]). `stack_peak` is the high-water mark of every stack of
     /// every workspace of a build: any worker may get the largest task, and
     /// either stack the longest path of lists (left turns keep lists on the
@@ -93,16 +105,23 @@ impl Workspace {
         &mut self,
         bins: usize,
         sweep_threshold: usize,
-        stack_peak: usize,
+        stack_peak: [usize; 2],
     ) -> Result<(), Error> {
-        let room = grow_to(self.stack_room, stack_peak);
+        let room = grow_to(self.stack_room[0], stack_peak[0]);
         for s in &mut self.stacks {
             s.reset();
             if let Some(room) = room {
                 s.try_reserve(room)?;
             }
         }
-        self.stack_room = room.unwrap_or(self.stack_room);
+        self.stack_room[0] = room.unwrap_or(self.stack_room[0]);
+        let room = grow_to(self.stack_room[1], stack_peak[1]);
+        self.events.reset();
+        if let Some(room) = room {
+            self.events.try_reserve(room)?;
+            self.stack_room[1] = room;
+        }
+        self.small.reserve(sweep_threshold);
         self.nodes.reset();
         self.leaf_prims.reset();
         if self.counts.len() < 6 * bins {
@@ -122,6 +141,8 @@ impl Workspace {
             + self.leaf_prims.capacity_bytes()
             + self.counts.capacity() * 4
             + self.sweep.capacity_bytes()
+            + self.events.capacity_bytes()
+            + self.small.capacity_bytes()
     }
 }
 
@@ -161,7 +182,9 @@ impl SharedChunks {
             leaf_prims: ChunkPool::with_reserve(self.leaf_prims.clone()),
             counts: Vec::new(),
             sweep: SweepScratch::default(),
-            stack_room: 0,
+            events: ChunkStack::new(EVENT_CHUNK),
+            small: SmallScratch::default(),
+            stack_room: [0; 2],
         }
     }
 
@@ -196,6 +219,10 @@ pub(super) trait Spawn {
     /// at `2h` and `2h + 1`), to another worker; `at` says where it hangs.
     /// Returns true when the child was taken; the subtree then leaves it out.
     fn try_spawn(&mut self, child: &Child<'_>, at: LinkPoint) -> bool;
+
+    /// Whether some node below the node at heap position `heap` may be
+    /// offered.
+    fn may_spawn(&self, heap: u32) -> bool;
 }
 
 /// A right child offered to [`Spawn::try_spawn`].
@@ -231,6 +258,10 @@ pub(super) struct NoSpawn;
 
 impl Spawn for NoSpawn {
     fn try_spawn(&mut self, _: &Child<'_>, _: LinkPoint) -> bool {
+        false
+    }
+
+    fn may_spawn(&self, _: u32) -> bool {
         false
     }
 }
@@ -274,6 +305,15 @@ impl<S: Spawn> Subtree<'_, S> {
         dup: f32,
     ) -> Result<(), Error> {
         let n = span.len();
+        // A small node whose subtree stays on this worker: its events are
+        // sorted once, for the whole subtree.
+        if n <= self.params.sweep_threshold
+            && n > self.params.max_leaf_prims
+            && depth < self.params.max_depth
+            && !self.spawn.may_spawn(heap)
+        {
+            return self.build_small(cell, stack, span, depth, dup);
+        }
         // Find the best split, or decide on a leaf.
         let split = if n <= self.params.max_leaf_prims || depth >= self.params.max_depth {
             Split::INVALID
@@ -402,11 +442,11 @@ impl<S: Spawn> Subtree<'_, S> {
         Ok(())
     }
 
-    fn local_node_count(&self) -> usize {
+    pub(super) fn local_node_count(&self) -> usize {
         self.ws.nodes.len() - self.node_base
     }
 
-    fn push_node(&mut self, node: Node) -> Result<usize, Error> {
+    pub(super) fn push_node(&mut self, node: Node) -> Result<usize, Error> {
         let local = self.local_node_count();
         if local >= MAX_NODE_FIELD as usize {
             return Err(Error::ResourceLimit {

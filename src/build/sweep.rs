@@ -14,9 +14,9 @@ pub(super) struct SweepScratch {
 
 /// Event kinds, in the order they sort at one position: a box's high end,
 /// a box lying in the plane, a box's low end.
-const END: u64 = 0;
-const PLANAR: u64 = 1;
-const START: u64 = 2;
+pub(super) const END: u64 = 0;
+pub(super) const PLANAR: u64 = 1;
+pub(super) const START: u64 = 2;
 
 /// A `u32` whose order is the order of the float (for non-NaN values, with
 /// -0 taken as +0), so the sweep sorts integers.
@@ -40,10 +40,47 @@ fn from_order_key(k: u32) -> f32 {
     }
 }
 
-/// An event: the position's order key above its kind.
+/// Bits of an event below its kind: the primitive's place in the list the
+/// events were made from.
+const LOCAL_BITS: u32 = 30;
+
+/// An event: the position's order key, then its kind, then `local`, the
+/// primitive's place in the node's list (below `2^30`), so events sort by
+/// position and, at one position, by kind.
 #[inline]
-fn event(pos: f32, kind: u64) -> u64 {
-    u64::from(order_key(pos)) << 2 | kind
+pub(super) fn event(pos: f32, kind: u64, local: u32) -> u64 {
+    u64::from(order_key(pos)) << 32 | kind << LOCAL_BITS | u64::from(local)
+}
+
+/// The position of an event.
+#[inline]
+pub(super) fn event_pos(e: u64) -> f32 {
+    from_order_key((e >> 32) as u32)
+}
+
+/// The kind of an event.
+#[inline]
+pub(super) fn event_kind(e: u64) -> u64 {
+    (e >> LOCAL_BITS) & 3
+}
+
+/// The primitive of an event: its place in the list the events were made
+/// from.
+#[inline]
+pub(super) fn event_local(e: u64) -> u32 {
+    (e & ((1 << LOCAL_BITS) - 1)) as u32
+}
+
+/// Push the events of the box `lo..=hi` on one axis (clipped to the cell)
+/// of the primitive at place `local`: one planar event when it is flat
+/// there, else a start and an end.
+#[inline]
+pub(super) fn push_box_events(out: &mut impl Extend<u64>, lo: f32, hi: f32, local: u32) {
+    if lo == hi {
+        out.extend([event(lo, PLANAR, local)]);
+    } else {
+        out.extend([event(lo, START, local), event(hi, END, local)]);
+    }
 }
 
 impl SweepScratch {
@@ -83,61 +120,70 @@ pub(super) fn find_split_sweep(
         let (cmin, cmax) = (cell.min[a], cell.max[a]);
         // The clipped boxes' events on this axis.
         events.clear();
-        for &p in prims {
+        for (local, &p) in prims.iter().enumerate() {
             let b = &boxes[p as usize];
-            let lo = b.lo[a].max(cmin);
-            let hi = b.hi[a].min(cmax);
-            if lo == hi {
-                events.push(event(lo, PLANAR));
-            } else {
-                events.push(event(lo, START));
-                events.push(event(hi, END));
-            }
+            push_box_events(events, b.lo[a].max(cmin), b.hi[a].min(cmax), local as u32);
         }
         events.sort_unstable();
-        // Sweep the positions in increasing order.
-        let (mut started, mut ended) = (0usize, 0usize);
-        let mut i = 0;
-        while i < events.len() {
-            let key = events[i] >> 2;
-            let mut count = [0usize; 3];
-            while i < events.len() && events[i] >> 2 == key {
-                count[(events[i] & 3) as usize] += 1;
-                i += 1;
-            }
-            let [ends, planar, starts] = count;
-            let pos = from_order_key(key as u32);
-            // Boxes lying in a face of the cell: the plane one ulp inside
-            // the face cuts them off (a position on the face cannot).
-            if pos <= cmin && planar > 0 {
-                let inside = params.candidate(
-                    cell,
-                    inv_area,
-                    a,
-                    cmin.next_up(),
-                    (starts + planar) as f32,
-                    (n - planar) as f32,
-                );
-                best.keep_better(inside);
-            } else if pos >= cmax && planar > 0 {
-                let inside = params.candidate(
-                    cell,
-                    inv_area,
-                    a,
-                    cmax.next_down(),
-                    (n - planar) as f32,
-                    (ends + planar) as f32,
-                );
-                best.keep_better(inside);
-            }
-            let left = started + planar;
-            let right = n - ended - ends - planar;
-            best.keep_better(params.candidate(cell, inv_area, a, pos, left as f32, right as f32));
-            started += starts + planar;
-            ended += ends + planar;
-        }
+        sweep_axis(params, cell, inv_area, a, n, events, &mut best);
     }
     best
+}
+
+/// The best split of the axis `a` of `cell` over one sorted event list of
+/// `n` primitives' boxes clipped to the cell, kept in `best` when cheaper.
+#[inline]
+pub(super) fn sweep_axis(
+    params: &Params,
+    cell: &Aabb,
+    inv_area: f32,
+    a: usize,
+    n: usize,
+    events: &[u64],
+    best: &mut Split,
+) {
+    let (cmin, cmax) = (cell.min[a], cell.max[a]);
+    // Sweep the positions in increasing order.
+    let (mut started, mut ended) = (0usize, 0usize);
+    let mut i = 0;
+    while i < events.len() {
+        let key = events[i] >> 32;
+        let mut count = [0usize; 3];
+        while i < events.len() && events[i] >> 32 == key {
+            count[event_kind(events[i]) as usize] += 1;
+            i += 1;
+        }
+        let [ends, planar, starts] = count;
+        let pos = from_order_key(key as u32);
+        // Boxes lying in a face of the cell: the plane one ulp inside
+        // the face cuts them off (a position on the face cannot).
+        if pos <= cmin && planar > 0 {
+            let inside = params.candidate(
+                cell,
+                inv_area,
+                a,
+                cmin.next_up(),
+                (starts + planar) as f32,
+                (n - planar) as f32,
+            );
+            best.keep_better(inside);
+        } else if pos >= cmax && planar > 0 {
+            let inside = params.candidate(
+                cell,
+                inv_area,
+                a,
+                cmax.next_down(),
+                (n - planar) as f32,
+                (ends + planar) as f32,
+            );
+            best.keep_better(inside);
+        }
+        let left = started + planar;
+        let right = n - ended - ends - planar;
+        best.keep_better(params.candidate(cell, inv_area, a, pos, left as f32, right as f32));
+        started += starts + planar;
+        ended += ends + planar;
+    }
 }
 
 /// The exact best split by brute force, `O(n^2)` per axis: the reference

@@ -1,0 +1,402 @@
+//! The small-node builder: at and below the sweep threshold a subtree is
+//! built with the exact SAH sweep on event lists sorted once, at the
+//! subtree's root, and split in order at every node below it (Wald and
+//! Havran's O(N log N) scheme, on boxes clipped to the cells), so no node
+//! below the root sorts again.
+//!
+//! It builds exactly the tree that sweeping every node afresh builds
+//! ([`find_split_sweep`](super::sweep::find_split_sweep) and the splitting
+//! pass of `split.rs`): the same candidates in the same order, the same
+//! classification (left when `lo < pos` or lying in the plane, right when
+//! `hi > pos`, on boxes clipped to the cell), the same move of the plane
+//! into the empty space between the children, and leaves listing their
+//! primitives in increasing order.
+//!
+//! Why the children's lists stay sorted: a split clips boxes only on its
+//! own axis, so the other two axes keep every event where it was and only
+//! drop those of the primitives on the other side. On the split axis, a
+//! straddler's end moves to the plane in the left child, after every left
+//! event before the plane (left events all lie at or before it), and its
+//! start moves to the plane in the right child, before every right event
+//! (right events all lie at or after it).
+
+use super::prims::PrimBox;
+use super::split::Split;
+use super::subtree::{Spawn, Subtree, Workspace};
+use super::sweep::{
+    event, event_kind, event_local, event_pos, push_box_events, sweep_axis, END, START,
+};
+use crate::geometry::Aabb;
+use crate::kdtree::{Node, MAX_NODE_FIELD};
+use crate::Error;
+use kdray_runtime::Span;
+
+/// A primitive goes to the left child.
+const GOES_LEFT: u8 = 1;
+/// A primitive goes to the right child.
+const GOES_RIGHT: u8 = 2;
+
+/// The small-node builder's per-primitive scratch, indexed by a primitive's
+/// place in the list of the small subtree's root (its *local* index), kept
+/// between frames.
+#[derive(Debug, Default)]
+pub(super) struct SmallScratch {
+    /// The primitive of each local index.
+    ids: Vec<u32>,
+    /// Bounds on the split axis of the node being split, clipped to its cell.
+    lo: Vec<f32>,
+    hi: Vec<f32>,
+    /// Which children each primitive of the node being split goes to.
+    side: Vec<u8>,
+    /// The straddlers of the node being split.
+    straddlers: Vec<u32>,
+    /// A leaf's primitives, to sort.
+    leaf: Vec<u32>,
+}
+
+impl SmallScratch {
+    /// Room for small subtrees of up to `n` primitives without growing.
+    pub(super) fn reserve(&mut self, n: usize) {
+        for v in [&mut self.ids, &mut self.straddlers, &mut self.leaf] {
+            v.clear();
+            v.reserve(n);
+        }
+        for v in [&mut self.lo, &mut self.hi] {
+            if v.len() < n {
+                v.resize(n, 0.0);
+            }
+        }
+        if self.side.len() < n {
+            self.side.resize(n, 0);
+        }
+    }
+
+    /// Heap bytes held.
+    pub(super) fn capacity_bytes(&self) -> usize {
+        (self.ids.capacity()
+            + self.lo.capacity()
+            + self.hi.capacity()
+            + self.straddlers.capacity()
+            + self.leaf.capacity())
+            * 4
+            + self.side.capacity()
+    }
+}
+
+/// A node's event lists: one span of the event stack holding the three
+/// axes' sorted lists one after another.
+#[derive(Clone, Copy, Debug)]
+struct Events {
+    span: Span,
+    len: [usize; 3],
+}
+
+impl Events {
+    /// The range of axis `a`'s list in the span.
+    fn axis(&self, a: usize) -> std::ops::Range<usize> {
+        let start: usize = self.len[..a].iter().sum();
+        start..start + self.len[a]
+    }
+}
+
+impl<S: Spawn> Subtree<'_, S> {
+    /// Build the subtree of a node of at most `sweep_threshold` primitives,
+    /// its list `span` on index stack `stack`, its cell `cell`: as
+    /// [`Subtree::build`] would, with its events sorted once here.
+    pub(super) fn build_small(
+        &mut self,
+        cell: Aabb,
+        stack: usize,
+        span: Span,
+        depth: usize,
+        dup: f32,
+    ) -> Result<(), Error> {
+        let n = span.len();
+        let boxes = self.boxes.as_slice();
+        let Workspace {
+            stacks,
+            events,
+            small,
+            ..
+        } = &mut *self.ws;
+        small.ids.clear();
+        small.ids.extend_from_slice(stacks[stack].get(span));
+        // The events of every axis, clipped to the cell, each list sorted.
+        let mut ev_span = events.alloc(6 * n);
+        let buf = events.get_mut(ev_span);
+        let cell_box = PrimBox::from(cell);
+        let mut len = [0; 3];
+        let mut at = 0;
+        for (a, len) in len.iter_mut().enumerate() {
+            let start = at;
+            let mut out = Writer { buf, at };
+            for (local, &p) in small.ids.iter().enumerate() {
+                let b = boxes[p as usize].clip(&cell_box);
+                push_box_events(&mut out, b.lo[a], b.hi[a], local as u32);
+            }
+            at = out.at;
+            buf[start..at].sort_unstable();
+            *len = at - start;
+        }
+        events.shrink(&mut ev_span, at);
+        let ev = Events { span: ev_span, len };
+        let result = self.small_node(cell, ev, n, depth, dup);
+        self.ws.events.release(ev_span);
+        result
+    }
+
+    /// One node of a small subtree, and the subtree below it.
+    fn small_node(
+        &mut self,
+        cell: Aabb,
+        ev: Events,
+        n: usize,
+        depth: usize,
+        dup: f32,
+    ) -> Result<(), Error> {
+        let params = self.params;
+        if n <= params.max_leaf_prims || depth >= params.max_depth {
+            return self.small_leaf(&ev);
+        }
+        // The sweep, over the lists as they are.
+        let inv_area = 1.0 / cell.surface_area();
+        let mut split = Split::INVALID;
+        {
+            let lists = self.ws.events.get(ev.span);
+            for a in 0..3 {
+                sweep_axis(
+                    params,
+                    &cell,
+                    inv_area,
+                    a,
+                    n,
+                    &lists[ev.axis(a)],
+                    &mut split,
+                );
+            }
+        }
+        if !split.is_valid() || split.cost >= params.leaf_cost(n) {
+            return self.small_leaf(&ev);
+        }
+        let (axis, mut pos) = (split.axis, split.pos);
+        // Classify: each primitive's bounds on the split axis, then its
+        // sides, the children's counts and the gap between them.
+        let Workspace { events, small, .. } = &mut *self.ws;
+        let lists = events.get(ev.span);
+        let axis_events = &lists[ev.axis(axis)];
+        for &e in axis_events {
+            let (l, p) = (event_local(e) as usize, event_pos(e));
+            match event_kind(e) {
+                START => small.lo[l] = p,
+                END => small.hi[l] = p,
+                _ => (small.lo[l], small.hi[l]) = (p, p),
+            }
+        }
+        let (mut nl, mut nr) = (0usize, 0usize);
+        let (mut left_top, mut right_bottom) = (f32::NEG_INFINITY, f32::INFINITY);
+        small.straddlers.clear();
+        for &e in axis_events {
+            if event_kind(e) == END {
+                continue;
+            }
+            let l = event_local(e);
+            let (lo, hi) = (small.lo[l as usize], small.hi[l as usize]);
+            let left = lo < pos || (lo == pos && hi == pos);
+            let right = hi > pos;
+            small.side[l as usize] = (u8::from(left) * GOES_LEFT) | (u8::from(right) * GOES_RIGHT);
+            if left {
+                nl += 1;
+                left_top = left_top.max(hi.min(pos));
+            }
+            if right {
+                nr += 1;
+                right_bottom = right_bottom.min(lo.max(pos));
+            }
+            if left && right {
+                small.straddlers.push(l);
+            }
+        }
+        // A split that takes the path's reference growth past the bound
+        // makes a leaf instead.
+        let child_dup = params.grown_duplication(dup, n, nl + nr);
+        if child_dup > params.max_duplication {
+            return self.small_leaf(&ev);
+        }
+        // Move the plane into the empty space between the children, to the
+        // end with the lower SAH (as the splitting pass does).
+        let gap_lo = if nl > 0 { left_top } else { cell.min[axis] };
+        let gap_hi = if nr > 0 { right_bottom } else { cell.max[axis] };
+        if gap_lo < gap_hi {
+            let mut best = Split::INVALID;
+            for cand in [gap_lo, gap_hi, pos] {
+                best.keep_better(
+                    params.candidate(&cell, inv_area, axis, cand, nl as f32, nr as f32),
+                );
+            }
+            if best.is_valid() {
+                pos = best.pos;
+            }
+        }
+        // The children's lists: a child that gets every primitive gets the
+        // node's lists as they are (no box reaches the plane then), the
+        // other none. Else both in one span, left half then right half.
+        let none = Events {
+            span: Span::default(),
+            len: [0; 3],
+        };
+        let children = (nl > 0 && nr > 0).then(|| events.alloc(2 * ev.span.len()));
+        let (left_ev, right_ev) = match children {
+            None if nl == 0 => (none, ev),
+            None => (ev, none),
+            Some(span) => {
+                let (parent, out) = events.read_write(ev.span, span);
+                let (left, right) = out.split_at_mut(ev.span.len());
+                let (l_len, r_len) = split_events(parent, small, &ev, axis, pos, left, right);
+                let half = ev.span.len() as u32;
+                (
+                    Events {
+                        span: span.sub(0, half),
+                        len: l_len,
+                    },
+                    Events {
+                        span: span.sub(half, half),
+                        len: r_len,
+                    },
+                )
+            }
+        };
+        let me = self.push_node(Node::leaf(0, 0))?;
+        let (left_cell, right_cell) = cell.split(axis, pos);
+        self.small_node(left_cell, left_ev, nl, depth + 1, child_dup)?;
+        let right_index = self.local_node_count();
+        *self.ws.nodes.get_mut(self.node_base + me) = Node::inner(axis, pos, right_index as u32);
+        self.small_node(right_cell, right_ev, nr, depth + 1, child_dup)?;
+        if let Some(span) = children {
+            self.ws.events.release(span);
+        }
+        Ok(())
+    }
+
+    /// A leaf of the node's primitives (of `ev`, in increasing order).
+    fn small_leaf(&mut self, ev: &Events) -> Result<(), Error> {
+        let offset = self.ws.leaf_prims.len() - self.prim_base;
+        let Workspace {
+            events,
+            small,
+            leaf_prims,
+            ..
+        } = &mut *self.ws;
+        small.leaf.clear();
+        if ev.len[0] > 0 {
+            let lists = events.get(ev.span);
+            small.leaf.extend(
+                lists[ev.axis(0)]
+                    .iter()
+                    .filter(|&&e| event_kind(e) != END)
+                    .map(|&e| small.ids[event_local(e) as usize]),
+            );
+        }
+        small.leaf.sort_unstable();
+        let count = small.leaf.len();
+        for &p in &small.leaf {
+            leaf_prims.push(p);
+        }
+        if offset + count > u32::MAX as usize || count > MAX_NODE_FIELD as usize {
+            return Err(Error::ResourceLimit {
+                what: "primitive references",
+                limit: u32::MAX as u64,
+                requested: (offset + count) as u64,
+            });
+        }
+        self.push_node(Node::leaf(offset as u32, count as u32))?;
+        Ok(())
+    }
+}
+
+/// Write the children's lists of a node split at `pos` on `axis` (every
+/// primitive's side in `small.side`, the straddlers in `small.straddlers`)
+/// from the node's lists `parent` (laid out as `ev` says) into `left` and
+/// `right`; returns the lengths of the children's three lists.
+fn split_events(
+    parent: &[u64],
+    small: &SmallScratch,
+    ev: &Events,
+    axis: usize,
+    pos: f32,
+    left: &mut [u64],
+    right: &mut [u64],
+) -> ([usize; 3], [usize; 3]) {
+    let (mut l_len, mut r_len) = ([0; 3], [0; 3]);
+    let (mut l_at, mut r_at) = (0usize, 0usize);
+    for a in 0..3 {
+        let list = &parent[ev.axis(a)];
+        let (l_start, r_start) = (l_at, r_at);
+        if a == axis {
+            // Right: the straddlers start at the plane, before the rest.
+            for &l in &small.straddlers {
+                right[r_at] = event(pos, START, l);
+                r_at += 1;
+            }
+            // Left: the straddlers end at the plane, after every left event
+            // before it.
+            let mut ends_due = !small.straddlers.is_empty();
+            for &e in list {
+                let side = small.side[event_local(e) as usize];
+                let both = side == GOES_LEFT | GOES_RIGHT;
+                let kind = event_kind(e);
+                if side & GOES_LEFT != 0 && !(both && kind == END) {
+                    if ends_due && event_pos(e) >= pos {
+                        for &s in &small.straddlers {
+                            left[l_at] = event(pos, END, s);
+                            l_at += 1;
+                        }
+                        ends_due = false;
+                    }
+                    left[l_at] = e;
+                    l_at += 1;
+                }
+                if side & GOES_RIGHT != 0 && !(both && kind == START) {
+                    right[r_at] = e;
+                    r_at += 1;
+                }
+            }
+            if ends_due {
+                for &s in &small.straddlers {
+                    left[l_at] = event(pos, END, s);
+                    l_at += 1;
+                }
+            }
+        } else {
+            for &e in list {
+                let side = small.side[event_local(e) as usize];
+                if side & GOES_LEFT != 0 {
+                    left[l_at] = e;
+                    l_at += 1;
+                }
+                if side & GOES_RIGHT != 0 {
+                    right[r_at] = e;
+                    r_at += 1;
+                }
+            }
+        }
+        l_len[a] = l_at - l_start;
+        r_len[a] = r_at - r_start;
+    }
+    (l_len, r_len)
+}
+
+/// Events written into a slice, as `push_box_events` writes them.
+struct Writer<'a> {
+    buf: &'a mut [u64],
+    at: usize,
+}
+
+impl Extend<u64> for Writer<'_> {
+    #[inline]
+    fn extend<I: IntoIterator<Item = u64>>(&mut self, iter: I) {
+        for e in iter {
+            self.buf[self.at] = e;
+            self.at += 1;
+        }
+    }
+}
