@@ -139,25 +139,78 @@ pub(super) fn sah_cost(
     left: f32,
     right: f32,
 ) -> f32 {
-    let e = cell.extent();
-    let (u, v) = match axis {
-        0 => (e.y, e.z),
-        1 => (e.z, e.x),
-        _ => (e.x, e.y),
-    };
-    // Area of a child box with this axis extent: 2 (uv + (u + v) * w).
-    let face = u * v;
-    let ring = u + v;
-    let wl = pos - cell.min[axis];
-    let wr = cell.max[axis] - pos;
-    let al = 2.0 * (face + ring * wl);
-    let ar = 2.0 * (face + ring * wr);
-    let factor = if left == 0.0 || right == 0.0 {
-        p.empty_factor
-    } else {
-        1.0
-    };
-    p.cost.cost_traversal + p.cost.cost_intersect * factor * (al * left + ar * right) * inv_area
+    AxisCost::new(p, cell, inv_area, axis).cost(pos, left, right)
+}
+
+/// The SAH cost of planes on one axis of one cell, with the parts that do
+/// not depend on the plane computed once.
+pub(super) struct AxisCost {
+    axis: usize,
+    cmin: f32,
+    cmax: f32,
+    /// Area of a child box with axis extent `w`: `2 (face + ring w)`.
+    face: f32,
+    ring: f32,
+    traversal: f32,
+    intersect: f32,
+    empty_factor: f32,
+    inv_area: f32,
+}
+
+impl AxisCost {
+    /// The costs on `axis` of `cell`, `inv_area` being `1 / cell.surface_area()`.
+    #[inline]
+    pub(super) fn new(params: &Params, cell: &Aabb, inv_area: f32, axis: usize) -> AxisCost {
+        let e = cell.extent();
+        let (u, v) = match axis {
+            0 => (e.y, e.z),
+            1 => (e.z, e.x),
+            _ => (e.x, e.y),
+        };
+        AxisCost {
+            axis,
+            cmin: cell.min[axis],
+            cmax: cell.max[axis],
+            face: u * v,
+            ring: u + v,
+            traversal: params.cost.cost_traversal,
+            intersect: params.cost.cost_intersect,
+            empty_factor: params.empty_factor,
+            inv_area,
+        }
+    }
+
+    /// The cost of the plane at `pos` with `left` and `right` primitives.
+    #[inline]
+    pub(super) fn cost(&self, pos: f32, left: f32, right: f32) -> f32 {
+        let wl = pos - self.cmin;
+        let wr = self.cmax - pos;
+        let al = 2.0 * (self.face + self.ring * wl);
+        let ar = 2.0 * (self.face + self.ring * wr);
+        let factor = if left == 0.0 || right == 0.0 {
+            self.empty_factor
+        } else {
+            1.0
+        };
+        self.traversal + self.intersect * factor * (al * left + ar * right) * self.inv_area
+    }
+
+    /// Keep the plane at `pos` with `left` and `right` primitives in `best`
+    /// when it lies strictly inside the cell and costs less.
+    #[inline]
+    pub(super) fn keep_better(&self, best: &mut Split, pos: f32, left: usize, right: usize) {
+        if !(pos > self.cmin && pos < self.cmax) {
+            return;
+        }
+        let cost = self.cost(pos, left as f32, right as f32);
+        if cost < best.cost {
+            *best = Split {
+                axis: self.axis,
+                pos,
+                cost,
+            };
+        }
+    }
 }
 
 /// What the splitting pass found.

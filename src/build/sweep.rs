@@ -3,10 +3,10 @@
 //! node of `n` primitives costs `O(n log n)` per axis.
 
 use super::prims::PrimBoxes;
-use super::split::{Params, Split};
+use super::split::{AxisCost, Params, Split};
 use crate::geometry::Aabb;
 
-/// Scratch array of the sweep, kept between nodes.
+/// Scratch arrays of the sweep, kept between nodes.
 #[derive(Debug, Default, Clone)]
 pub(super) struct SweepScratch {
     events: Vec<u64>,
@@ -143,44 +143,29 @@ pub(super) fn sweep_axis(
     best: &mut Split,
 ) {
     let (cmin, cmax) = (cell.min[a], cell.max[a]);
+    let cost = AxisCost::new(params, cell, inv_area, a);
     // Sweep the positions in increasing order.
     let (mut started, mut ended) = (0usize, 0usize);
     let mut i = 0;
     while i < events.len() {
         let key = events[i] >> 32;
-        let mut count = [0usize; 3];
+        let (mut ends, mut planar, mut starts) = (0usize, 0usize, 0usize);
         while i < events.len() && events[i] >> 32 == key {
-            count[event_kind(events[i]) as usize] += 1;
+            let kind = event_kind(events[i]);
+            ends += usize::from(kind == END);
+            planar += usize::from(kind == PLANAR);
+            starts += usize::from(kind == START);
             i += 1;
         }
-        let [ends, planar, starts] = count;
         let pos = from_order_key(key as u32);
         // Boxes lying in a face of the cell: the plane one ulp inside
         // the face cuts them off (a position on the face cannot).
         if pos <= cmin && planar > 0 {
-            let inside = params.candidate(
-                cell,
-                inv_area,
-                a,
-                cmin.next_up(),
-                (starts + planar) as f32,
-                (n - planar) as f32,
-            );
-            best.keep_better(inside);
+            cost.keep_better(best, cmin.next_up(), starts + planar, n - planar);
         } else if pos >= cmax && planar > 0 {
-            let inside = params.candidate(
-                cell,
-                inv_area,
-                a,
-                cmax.next_down(),
-                (n - planar) as f32,
-                (ends + planar) as f32,
-            );
-            best.keep_better(inside);
+            cost.keep_better(best, cmax.next_down(), n - planar, ends + planar);
         }
-        let left = started + planar;
-        let right = n - ended - ends - planar;
-        best.keep_better(params.candidate(cell, inv_area, a, pos, left as f32, right as f32));
+        cost.keep_better(best, pos, started + planar, n - ended - ends - planar);
         started += starts + planar;
         ended += ends + planar;
     }
