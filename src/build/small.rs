@@ -140,9 +140,11 @@ impl<S: Spawn> Subtree<'_, S> {
         }
         events.shrink(&mut ev_span, at);
         let ev = Events { span: ev_span, len };
-        let result = self.small_node(cell, ev, n, depth, dup);
+        // A failed build leaves its lists behind, as `Subtree::build` does:
+        // the next build starts from a reset workspace.
+        self.small_node(cell, ev, n, depth, dup)?;
         self.ws.events.release(ev_span);
-        result
+        Ok(())
     }
 
     /// One node of a small subtree, and the subtree below it.
