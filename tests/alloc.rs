@@ -10,6 +10,7 @@ mod common;
 
 use common::{assert_matches_brute_force, load_shared};
 use kdray::build::{BuildConfig, Builder};
+use kdray::geometry::{Indices, Strided};
 use kdray::runtime::CountingAllocator;
 use kdray::scene::animation::{frame_time, Animation, Deform, Deformer};
 use kdray::scene::crowd::Crowd;
@@ -117,10 +118,78 @@ fn moving_mesh(input: &dyn Moving, threads: usize) -> Result<(), String> {
     tree.validate(&mesh).map_err(|e| format!("{what}: {e}"))?;
     let rays = generate::rays_at(mesh.bounds(), 2_000, 3);
     assert_matches_brute_force(&what, &mesh, &tree, &rays);
+    settled(&what, &counts)
+}
+
+/// An engine's interleaved vertex buffer (position, normal, texture
+/// coordinates) of a 100 x 100 grid, animated in place: each frame's update
+/// from the buffer (`Mesh::set_positions_from` through a `Strided` view) and
+/// rebuild allocate nothing after the warm-up, and the tree is the one a
+/// mesh made from the same positions gets.
+fn interleaved_buffer(threads: usize) -> Result<(), String> {
+    let what = format!("interleaved buffer, {threads} workers");
+    let grid = 100usize;
+    let mut buffer: Vec<f32> = (0..(grid + 1) * (grid + 1))
+        .flat_map(|k| {
+            let (u, v) = ((k % (grid + 1)) as f32, (k / (grid + 1)) as f32);
+            [u, 0.0, v, 0.0, 1.0, 0.0, u, v]
+        })
+        .collect();
+    let count = buffer.len() / 8;
+    let quads = (0..grid * grid).map(|q| (q % grid + q / grid * (grid + 1)) as u32);
+    let indices: Vec<u32> = quads
+        .flat_map(|a| {
+            [
+                a,
+                a + 1,
+                a + grid as u32 + 2,
+                a,
+                a + grid as u32 + 2,
+                a + grid as u32 + 1,
+            ]
+        })
+        .collect();
+    let read = |b: &[f32]| {
+        let positions = Strided::floats(b, 0, 8, count).map_err(|e| format!("{what}: {e}"))?;
+        Mesh::from_buffers(&positions, Indices::Flat(&indices)).map_err(|e| format!("{what}: {e}"))
+    };
+    let mut mesh = read(&buffer)?;
+    let builder = Builder::new(BuildConfig::default().with_threads(threads));
+    let mut tree = KdTree::empty();
+    let mut counts = Vec::with_capacity(frames());
+    for frame in 0..frames() {
+        let t = frame as f32 * 0.2;
+        counts.push(GLOBAL.allocations_during(|| {
+            for v in buffer.chunks_exact_mut(8) {
+                v[1] = (0.3 * v[0] + t).sin() * (0.2 * v[2] - t).cos();
+            }
+            let positions = Strided::floats(&buffer, 0, 8, count).unwrap();
+            mesh.set_positions_from(&positions).unwrap();
+            builder.rebuild(&mesh, &mut tree).unwrap();
+        }));
+    }
+    let same = read(&buffer)?;
+    assert_eq!(
+        mesh, same,
+        "{what}: the updated mesh is the one the buffer makes"
+    );
+    tree.validate(&mesh).map_err(|e| format!("{what}: {e}"))?;
+    assert_matches_brute_force(
+        &what,
+        &mesh,
+        &tree,
+        &generate::rays_at(mesh.bounds(), 1_000, 4),
+    );
+    settled(&what, &counts)
+}
+
+/// Print a moving input's allocations frame by frame; fails when a frame
+/// after the warm-up allocated.
+fn settled(what: &str, counts: &[usize]) -> Result<(), String> {
     println!(
         "{what}: heap allocations in frames 0..{WARM_UP} {:?}, in frames {WARM_UP}..{} {:?}",
         &counts[..WARM_UP],
-        frames(),
+        counts.len(),
         &counts[WARM_UP..]
     );
     match counts[WARM_UP..].iter().position(|&n| n > 0) {
@@ -155,6 +224,9 @@ fn main() {
 
     let mut failures = Vec::new();
     failures.extend(same_mesh_every_frame().err());
+    for threads in [1, 2] {
+        failures.extend(interleaved_buffer(threads).err());
+    }
     // Two workers and four (more than this machine may have cores). One
     // worker builds a tree that swings further as the bunny twists (120,000
     // to 201,000 nodes over the turn, against 119,000 to 166,000 on two) and

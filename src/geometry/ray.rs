@@ -37,12 +37,14 @@ pub struct Ray {
 }
 
 impl Ray {
-    /// A ray over `(0, inf)`.
+    /// A ray over `(0, inf)`. The origin and direction may be any type
+    /// that converts to [`Vec3`]: `[f32; 3]`, and with the `mint` feature
+    /// any mint point or vector (nalgebra's, cgmath's, ...).
     #[inline]
-    pub fn new(origin: Vec3, dir: Vec3) -> Ray {
+    pub fn new(origin: impl Into<Vec3>, dir: impl Into<Vec3>) -> Ray {
         Ray {
-            origin,
-            dir,
+            origin: origin.into(),
+            dir: dir.into(),
             t_min: 0.0,
             t_max: f32::INFINITY,
         }
@@ -50,10 +52,15 @@ impl Ray {
 
     /// A ray over `(t_min, t_max)`.
     #[inline]
-    pub fn with_interval(origin: Vec3, dir: Vec3, t_min: f32, t_max: f32) -> Ray {
+    pub fn with_interval(
+        origin: impl Into<Vec3>,
+        dir: impl Into<Vec3>,
+        t_min: f32,
+        t_max: f32,
+    ) -> Ray {
         Ray {
-            origin,
-            dir,
+            origin: origin.into(),
+            dir: dir.into(),
             t_min,
             t_max,
         }

@@ -1038,7 +1038,7 @@ mod tests {
 
     #[test]
     fn packets_equal_single_rays_on_hostile_scenes() {
-        let mut scenes = vec![
+        let scenes = [
             generate::axis_grid(6),
             generate::coincident(200),
             generate::zero_area_mix(500, 2),
@@ -1047,7 +1047,10 @@ mod tests {
         ];
         // A real mesh too, where the shared data is at hand.
         #[cfg(feature = "obj")]
-        scenes.extend(crate::scene::obj::load_mesh("../shared/data/spot/spot.obj").ok());
+        let scenes: Vec<_> = scenes
+            .into_iter()
+            .chain(crate::scene::obj::load_mesh("../shared/data/spot/spot.obj").ok())
+            .collect();
         for mesh in &scenes {
             let b = mesh.bounds();
             let mut rays = generate::rays_at(b, 2000, 3);

@@ -59,6 +59,7 @@ use glam::{Affine3A, Mat3A, Vec3, Vec3A};
 
 use super::crowd::Crowd;
 use crate::build::{build_exact, Builder};
+use crate::geometry::Transform;
 use crate::geometry::{Aabb, Hit, Ray, MAX_TRIANGLES};
 use crate::kdtree::brute_force_intersect_triangles;
 use crate::kdtree::Traceable;
@@ -142,7 +143,7 @@ impl Instance {
     pub fn ray_to_object(&self, ray: &Ray) -> Ray {
         let origin = self.to_object * (Vec3A::from(ray.origin) - self.to_world.translation);
         let dir = self.to_object * Vec3A::from(ray.dir);
-        Ray::with_interval(origin.into(), dir.into(), ray.t_min, ray.t_max)
+        Ray::with_interval(origin, dir, ray.t_min, ray.t_max)
     }
 }
 
@@ -163,18 +164,19 @@ pub struct Instances {
 
 impl Instances {
     /// Instance `i` of object `instance_objects[i]` placed by
-    /// `transforms[i]`, the top-level tree built by `builder` (which keeps
-    /// its memory for [`Instances::update`]).
+    /// `transforms[i]` (glam's `Affine3A` or `Mat4`, or with the `mint`
+    /// feature any mint matrix: see [`Transform`]), the top-level tree built
+    /// by `builder` (which keeps its memory for [`Instances::update`]).
     ///
     /// Fails with [`Error::Geometry`] when the two slices differ in length,
     /// an instance names an object that does not exist, the instances hold
     /// more than [`MAX_TRIANGLES`] triangles in all, or a transform is not
     /// finite and invertible; and with the builder's errors.
-    pub fn new(
+    pub fn new<T: Transform>(
         builder: Builder,
         objects: Vec<KdTree>,
         instance_objects: &[usize],
-        transforms: &[Affine3A],
+        transforms: &[T],
     ) -> Result<Instances, Error> {
         let mut prim_count = 0usize;
         let mut instances = Vec::with_capacity(instance_objects.len());
@@ -228,7 +230,7 @@ impl Instances {
     /// first frame it makes no heap allocation. Fails with
     /// [`Error::Geometry`], leaving the structure as it was, when the count
     /// differs or a transform is not finite and invertible.
-    pub fn update(&mut self, transforms: &[Affine3A]) -> Result<(), Error> {
+    pub fn update<T: Transform>(&mut self, transforms: &[T]) -> Result<(), Error> {
         if transforms.len() != self.instances.len() {
             return Err(Error::Geometry(format!(
                 "{} transforms for {} instances",
@@ -237,10 +239,13 @@ impl Instances {
             )));
         }
         // Check every transform before changing anything.
-        if let Some(i) = transforms.iter().position(|a| inverse_linear(a).is_none()) {
+        if let Some(i) = transforms
+            .iter()
+            .position(|a| inverse_linear(&a.to_affine()).is_none())
+        {
             return Err(Error::Geometry(format!(
                 "instance {i}: the transform {:?} is not finite and invertible",
-                transforms[i]
+                transforms[i].to_affine()
             )));
         }
         // The exact-ish world boxes, and the scene's extent.
@@ -251,6 +256,7 @@ impl Instances {
             .zip(&mut self.boxes)
             .zip(transforms)
         {
+            let a = &a.to_affine();
             let (to_object, condition) = inverse_linear(a).expect("checked above");
             *inst = Instance {
                 to_world: *a,
@@ -561,7 +567,7 @@ mod tests {
             (hit.prim, hit.t),
             (s.brute_force_intersect(&ray).unwrap().prim, 4.0)
         );
-        let none = Instances::new(builder(), vec![], &[], &[]).unwrap();
+        let none = Instances::new::<Affine3A>(builder(), vec![], &[], &[]).unwrap();
         assert_eq!(none.intersect(&ray), None);
         assert!(!none.occluded(&ray));
         none.validate().unwrap();
