@@ -12,9 +12,12 @@ use common::{assert_matches_brute_force, load_shared};
 use kdray::build::{BuildConfig, Builder};
 use kdray::geometry::{Indices, Strided};
 use kdray::runtime::CountingAllocator;
+use kdray::runtime::WorkerPool;
 use kdray::scene::animation::{frame_time, Animation, Deform, Deformer};
 use kdray::scene::crowd::Crowd;
+use kdray::scene::demo;
 use kdray::{generate, KdTree, Mesh};
+use std::sync::Arc;
 
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator::new();
@@ -183,6 +186,35 @@ fn interleaved_buffer(threads: usize) -> Result<(), String> {
     settled(&what, &counts)
 }
 
+/// Frames of the built-in scene, flattened and with its crowd instanced:
+/// each frame's update ([`DynamicScene::set_time_on`]: moving vertices and
+/// normals on the pool, the crowd's transforms) and rebuild allocate
+/// nothing after the warm-up.
+fn built_in_scene(instanced: bool, threads: usize) -> Result<(), String> {
+    let what = format!(
+        "built-in scene{}, {threads} workers",
+        if instanced { ", instanced" } else { "" }
+    );
+    let pool = Arc::new(WorkerPool::new(threads).unwrap());
+    let builder = Builder::with_pool(BuildConfig::default(), pool.clone());
+    let mut scene = if instanced {
+        demo::default_scene_instanced()
+    } else {
+        demo::default_scene()
+    }
+    .unwrap();
+    let frames = common::campaign(12, 40);
+    let mut counts = Vec::with_capacity(frames);
+    for f in 0..frames {
+        let time = frame_time(f, frames);
+        counts.push(GLOBAL.allocations_during(|| {
+            scene.set_time_on(&pool, time).unwrap();
+            scene.rebuild(&builder).unwrap();
+        }));
+    }
+    settled(&what, &counts)
+}
+
 /// Print a moving input's allocations frame by frame; fails when a frame
 /// after the warm-up allocated.
 fn settled(what: &str, counts: &[usize]) -> Result<(), String> {
@@ -226,6 +258,9 @@ fn main() {
     failures.extend(same_mesh_every_frame().err());
     for threads in [1, 2] {
         failures.extend(interleaved_buffer(threads).err());
+        for instanced in [false, true] {
+            failures.extend(built_in_scene(instanced, threads).err());
+        }
     }
     // Two workers and four (more than this machine may have cores). One
     // worker builds a tree that swings further as the bunny twists (120,000

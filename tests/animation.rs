@@ -186,7 +186,11 @@ fn the_instanced_crowd_traces_as_its_brute_force_and_renders_as_the_flattened_on
     let builder = Builder::new(BuildConfig::default().with_threads(2));
     let mut flat = demo::default_scene().unwrap();
     let mut inst = demo::default_scene_instanced().unwrap();
-    assert_eq!(flat.scene().mesh().len(), inst.scene().mesh().len());
+    assert_eq!(flat.scene().prim_count(), inst.scene().prim_count());
+    // The instanced crowd is not in the instanced scene's mesh: its copies
+    // are shaded from the one model.
+    let crowd = inst.instances().unwrap().prim_count();
+    assert_eq!(inst.scene().mesh().len() + crowd, inst.scene().prim_count());
     let camera = Camera::from_view(&demo::default_view(), 96, 72);
     let mut renderer = Renderer::new(RenderSettings::default(), 2).unwrap();
     for f in [0, 3] {
@@ -196,7 +200,11 @@ fn the_instanced_crowd_traces_as_its_brute_force_and_renders_as_the_flattened_on
             s.rebuild(&builder).unwrap();
         }
         // The same triangles, bit for bit, in the same order.
-        assert!(flat.scene().mesh() == inst.scene().mesh(), "frame {f}");
+        let merged = inst.merged_mesh().unwrap();
+        assert!(*flat.scene().mesh() == merged, "frame {f}");
+        for prim in (0..merged.len() as u32).step_by(97) {
+            assert_eq!(inst.scene().triangle(prim), merged.triangle(prim as usize));
+        }
         let instances = inst.instances().unwrap();
         instances.validate().unwrap();
         // Exact against the two-level brute force: static and moving parts
@@ -207,7 +215,7 @@ fn the_instanced_crowd_traces_as_its_brute_force_and_renders_as_the_flattened_on
         let base = (static_mesh.len() + moving.len()) as u32;
         let layers = inst.layers();
         let (fixed, moving_bf) = (BruteForce::new(static_mesh), BruteForce::new(moving));
-        for ray in crowd_rays(inst.scene().mesh(), base, 20 + f as u64) {
+        for ray in crowd_rays(&merged, base, 20 + f as u64) {
             let mut want = fixed.intersect(&ray);
             let candidates = [
                 moving_bf.intersect(&ray).map(|h| kdray::Hit {
@@ -240,6 +248,7 @@ fn the_instanced_crowd_traces_as_its_brute_force_and_renders_as_the_flattened_on
             .zip(b.pixels())
             .filter(|(x, y)| x != y)
             .count();
+        eprintln!("frame {f}: {differ} of {} pixels differ", a.pixels().len());
         assert!(
             differ * 200 < a.pixels().len(),
             "frame {f}: {differ} pixels differ"
@@ -262,4 +271,95 @@ fn crowd_rays(mesh: &Mesh, first: u32, seed: u64) -> Vec<Ray> {
         rays.push(Ray::new(origin, target - origin));
     }
     rays
+}
+
+/// The bits of every corner normal of a scene.
+fn normal_bits(scene: &Scene) -> Vec<[u32; 3]> {
+    scene
+        .normals()
+        .unwrap()
+        .iter()
+        .flatten()
+        .map(|n| n.to_array().map(f32::to_bits))
+        .collect()
+}
+
+#[test]
+fn the_update_is_the_same_at_any_thread_count_and_derives_the_whole_scene_s_normals() {
+    use kdray::runtime::WorkerPool;
+    use kdray::scene::{derive_normals, DEFAULT_CREASE_DEGREES};
+    let time = 0.6;
+    let mut serial = demo::default_scene().unwrap();
+    serial.set_time(time).unwrap();
+    let want = normal_bits(serial.scene());
+    // The moving parts' normals are derived as a scene of the moved mesh
+    // derives them (the static ones were, once).
+    let fresh = derive_normals(serial.scene().mesh(), DEFAULT_CREASE_DEGREES);
+    let fresh_bits: Vec<[u32; 3]> = fresh
+        .iter()
+        .flatten()
+        .map(|n| n.to_array().map(f32::to_bits))
+        .collect();
+    assert!(want == fresh_bits);
+    for threads in [2, 3] {
+        let pool = WorkerPool::new(threads).unwrap();
+        let mut scene = demo::default_scene().unwrap();
+        scene.set_time_on(&pool, 0.2).unwrap();
+        scene.set_time_on(&pool, time).unwrap();
+        assert!(
+            scene.scene().mesh() == serial.scene().mesh(),
+            "{threads} threads"
+        );
+        assert!(
+            scene.dynamic_mesh() == serial.dynamic_mesh(),
+            "{threads} threads"
+        );
+        assert!(normal_bits(scene.scene()) == want, "{threads} threads");
+    }
+}
+
+/// An animation that leaves the finite numbers after half its time.
+struct Overflowing(Mesh);
+
+impl Animation for Overflowing {
+    fn rest(&self) -> &Mesh {
+        &self.0
+    }
+    fn positions_range(&self, time: f32, first: usize, out: &mut [Vec3]) {
+        let scale = if time > 0.5 {
+            f32::INFINITY
+        } else {
+            1.0 + time
+        };
+        for (o, p) in out.iter_mut().zip(&self.0.positions()[first..]) {
+            *o = *p * scale;
+        }
+    }
+}
+
+#[test]
+fn a_failed_update_is_an_error_and_goes_back_to_the_last_good_time() {
+    use kdray::scene::dynamic::{DynamicPart, DynamicScene};
+    use kdray::scene::SceneParts;
+    let sphere = icosphere(2);
+    let part = DynamicPart::new(Box::new(Overflowing(sphere.clone())));
+    let statics = SceneParts {
+        mesh: kdray::generate::cube(),
+        ..SceneParts::default()
+    };
+    let mut scene = DynamicScene::new(statics, vec![part]).unwrap();
+    scene.set_time(0.25).unwrap();
+    let before = (scene.scene().clone(), scene.dynamic_mesh().clone());
+    let err = scene.set_time(0.75).unwrap_err();
+    assert!(
+        matches!(err, kdray::Error::NonFiniteVertex { vertex: 0, .. }),
+        "{err}"
+    );
+    assert!(scene.set_time(f32::NAN).is_err());
+    assert!(*scene.dynamic_mesh() == before.1);
+    assert!(*scene.scene().mesh() == *before.0.mesh());
+    assert_eq!(normal_bits(scene.scene()), normal_bits(&before.0));
+    let builder = Builder::new(BuildConfig::default().with_threads(1));
+    scene.rebuild(&builder).unwrap();
+    scene.dynamic_tree().validate(scene.dynamic_mesh()).unwrap();
 }

@@ -3,6 +3,7 @@
 //!
 //! A *phase* is one call of [`WorkerPool::broadcast`],
 //! [`for_each_slice`](WorkerPool::for_each_slice),
+//! [`for_each_chunk_mut`](WorkerPool::for_each_chunk_mut),
 //! [`map_reduce`](WorkerPool::map_reduce) or
 //! [`run_tasks`](WorkerPool::run_tasks): every worker runs the phase's closure
 //! once, and the call returns when all of them are done. The calling thread
@@ -77,6 +78,7 @@ const INLINE_RESULT_BYTES: usize = 1024;
 ///
 /// - **Phases.** Each of [`broadcast`](Self::broadcast),
 ///   [`for_each_slice`](Self::for_each_slice),
+///   [`for_each_chunk_mut`](Self::for_each_chunk_mut),
 ///   [`map_reduce`](Self::map_reduce) and [`run_tasks`](Self::run_tasks) runs
 ///   its closure on every worker and returns when all are done. The calling
 ///   thread is worker 0. Starting a phase makes no heap allocation. With one
@@ -276,6 +278,37 @@ impl WorkerPool {
     pub fn for_each_slice<F: Fn(usize, Range<usize>) + Sync>(&self, len: usize, f: F) {
         let threads = self.threads;
         self.broadcast(|worker| f(worker, slice_range(len, threads, worker)));
+    }
+
+    /// Calls `f(first, chunk)` for every chunk of `data` cut in pieces of
+    /// `chunk_len` items (the last may be shorter; `first` is the index of
+    /// the chunk's item 0 in `data`). The workers take chunks in turn as
+    /// they finish one, so chunks of uneven cost still share out evenly.
+    /// Each chunk is passed to exactly one call; the calls' order is not
+    /// fixed. Allocates nothing. A `chunk_len` of 0 is taken as 1.
+    ///
+    /// # Panics
+    ///
+    /// As [`broadcast`](Self::broadcast).
+    pub fn for_each_chunk_mut<T, F>(&self, data: &mut [T], chunk_len: usize, f: F)
+    where
+        T: Send,
+        F: Fn(usize, &mut [T]) + Sync,
+    {
+        let chunk_len = chunk_len.max(1);
+        if self.threads == 1 || data.len() <= chunk_len {
+            let _entered = self.enter();
+            for (c, chunk) in data.chunks_mut(chunk_len).enumerate() {
+                f(c * chunk_len, chunk);
+            }
+            return;
+        }
+        let chunks = Mutex::new(data.chunks_mut(chunk_len).enumerate());
+        self.broadcast(|_| loop {
+            let next = chunks.lock().next();
+            let Some((c, chunk)) = next else { break };
+            f(c * chunk_len, chunk);
+        });
     }
 
     /// Maps each worker's slice of `0..len` (as in

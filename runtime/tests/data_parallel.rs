@@ -44,6 +44,31 @@ fn for_each_slice_visits_every_index_once() {
 }
 
 #[test]
+fn for_each_chunk_mut_hands_out_every_chunk_once() {
+    common::within(LIMIT, || {
+        for threads in THREADS {
+            let pool = WorkerPool::new(threads).unwrap();
+            for (len, chunk) in [(0, 4), (1, 0), (5, 8), (1_000, 7), (100_003, 4096)] {
+                let mut data = vec![u64::MAX; len];
+                let calls = AtomicUsize::new(0);
+                pool.for_each_chunk_mut(&mut data, chunk, |first, part| {
+                    calls.fetch_add(1, Ordering::Relaxed);
+                    assert!(part.len() <= chunk.max(1) && !part.is_empty());
+                    assert_eq!(first % chunk.max(1), 0);
+                    for (k, x) in part.iter_mut().enumerate() {
+                        // Each item written once, with its own index.
+                        assert_eq!(*x, u64::MAX);
+                        *x = (first + k) as u64;
+                    }
+                });
+                assert!(data.iter().enumerate().all(|(i, &x)| x == i as u64));
+                assert_eq!(calls.into_inner(), len.div_ceil(chunk.max(1)));
+            }
+        }
+    });
+}
+
+#[test]
 fn for_each_slice_writes_equal_the_sequential_result() {
     common::within(LIMIT, || {
         let len = 300_001;

@@ -323,12 +323,9 @@ pub(crate) fn parallel_bounds(
 /// Copy the mesh's triangles into `out` in parallel.
 pub(crate) fn parallel_triangles(pool: &WorkerPool, mesh: &Mesh, out: &mut Vec<[glam::Vec3; 3]>) {
     out.resize(mesh.len(), [glam::Vec3::ZERO; 3]);
-    let chunks = Mutex::new(out.chunks_mut(CHUNK).enumerate());
-    pool.broadcast(|_| {
-        while let Some((c, tris)) = chunks.lock().next() {
-            for (k, t) in tris.iter_mut().enumerate() {
-                *t = mesh.triangle(c * CHUNK + k);
-            }
+    pool.for_each_chunk_mut(out, CHUNK, |first, tris| {
+        for (k, t) in tris.iter_mut().enumerate() {
+            *t = mesh.triangle(first + k);
         }
     });
 }

@@ -118,6 +118,12 @@ impl Mesh {
         check_positions(&self.positions)
     }
 
+    /// The positions to write in place, for crate code that keeps them
+    /// finite itself (the animation passes check every vertex they write).
+    pub(crate) fn positions_mut(&mut self) -> &mut [Vec3] {
+        &mut self.positions
+    }
+
     /// Take the mesh apart.
     pub fn into_parts(self) -> (Vec<Vec3>, Vec<[u32; 3]>) {
         (self.positions, self.triangles)

@@ -140,18 +140,20 @@ impl Renderer {
     /// by `camera` (its size is the frame's). `tree` is a [`KdTree`](crate::KdTree) or
     /// anything else [`Traceable`] whose primitive `i` is the scene's
     /// triangle `i`: [`Layers`](crate::kdtree::Layers) of a static and a dynamic tree,
-    /// say, over the scene that merges their meshes.
+    /// say, over the scene that merges their meshes, or of a tree and an
+    /// [`Instances`](crate::scene::instance::Instances) over a scene with
+    /// instanced copies ([`Scene::with_instances`]).
     pub fn render<T: Traceable + ?Sized>(
         &mut self,
         tree: &T,
         scene: &Scene,
         camera: &Camera,
     ) -> Result<Frame, Error> {
-        if tree.prim_count() != scene.mesh().len() {
+        if tree.prim_count() != scene.prim_count() {
             return Err(Error::Geometry(format!(
                 "the tree holds {} triangles but the scene has {}",
                 tree.prim_count(),
-                scene.mesh().len()
+                scene.prim_count()
             )));
         }
         let (width, height) = (camera.width, camera.height);
@@ -354,9 +356,7 @@ impl<'a, T: Traceable + ?Sized> Tracer<'a, T> {
                 return;
             };
             let ray = &rays[i];
-            let surface =
-                self.scene
-                    .surface(ray, hit, self.scene.mesh().triangle(hit.prim as usize));
+            let surface = self.scene.surface(ray, hit);
             let material = &materials[surface.material as usize];
             let mut albedo = material.diffuse;
             if self.textures {

@@ -52,9 +52,19 @@ pub trait Animation {
     /// the first frame's.
     fn rest(&self) -> &Mesh;
 
+    /// Write the positions at `time` of the vertices `first..first +
+    /// out.len()` (a range of the rest mesh's vertices) into `out`. Any
+    /// range is allowed, and a vertex's position must not depend on the
+    /// range it is asked in: [`DynamicScene`](super::dynamic::DynamicScene)
+    /// moves a part in chunks on several workers and needs the same bits as
+    /// one call over every vertex.
+    fn positions_range(&self, time: f32, first: usize, out: &mut [Vec3]);
+
     /// Write the positions at `time` into `out`, which has as many entries
     /// as the rest mesh has vertices.
-    fn positions_at(&self, time: f32, out: &mut [Vec3]);
+    fn positions_at(&self, time: f32, out: &mut [Vec3]) {
+        self.positions_range(time, 0, out);
+    }
 
     /// Move `mesh` (of the rest mesh's topology) to `time`. Fails when its
     /// vertex count is not the rest mesh's.
@@ -219,8 +229,8 @@ impl Animation for Deformer {
         &self.rest
     }
 
-    fn positions_at(&self, time: f32, out: &mut [Vec3]) {
-        let rest = self.rest.positions();
+    fn positions_range(&self, time: f32, first: usize, out: &mut [Vec3]) {
+        let rest = &self.rest.positions()[first..first + out.len()];
         let (lo, size) = (self.bounds.min, self.bounds.extent());
         let centre = self.bounds.center();
         match self.deform {
@@ -243,14 +253,16 @@ impl Animation for Deformer {
                 }
             }
             Deform::Explode { .. } => {
-                // Each fragment: spin about its centroid, fly, fall.
+                // Each fragment (vertices 3k, 3k + 1, 3k + 2): spin about its
+                // centroid, fly, fall; one turn per fragment in the range.
                 let fall = Vec3::NEG_Y * (0.5 * size.max_element() * time * time);
-                for (k, f) in self.fragments.iter().enumerate() {
+                let end = first + out.len();
+                for k in first / 3..end.div_ceil(3) {
+                    let f = &self.fragments[k];
                     let turn = Quat::from_axis_angle(f.axis, f.spin * time);
                     let moved = f.centroid + f.velocity * time + fall;
-                    for j in 0..3 {
-                        let i = 3 * k + j;
-                        out[i] = moved + turn * (rest[i] - f.centroid);
+                    for i in (3 * k).max(first)..(3 * k + 3).min(end) {
+                        out[i - first] = moved + turn * (rest[i - first] - f.centroid);
                     }
                 }
             }
@@ -364,16 +376,18 @@ impl Animation for Keyframes {
         &self.rest
     }
 
-    fn positions_at(&self, time: f32, out: &mut [Vec3]) {
+    fn positions_range(&self, time: f32, first: usize, out: &mut [Vec3]) {
         let last = self.keys.len() - 1;
         let s = time.clamp(0.0, 1.0) * last as f32;
         let k = (s.floor() as usize).min(last);
         let f = s - k as f32;
+        let range = first..first + out.len();
         if f == 0.0 || k == last {
-            out.copy_from_slice(&self.keys[k]);
+            out.copy_from_slice(&self.keys[k][range]);
             return;
         }
-        for ((o, &a), &b) in out.iter_mut().zip(&self.keys[k]).zip(&self.keys[k + 1]) {
+        let (a, b) = (&self.keys[k][range.clone()], &self.keys[k + 1][range]);
+        for ((o, &a), &b) in out.iter_mut().zip(a).zip(b) {
             *o = a.lerp(b, f);
         }
     }
@@ -408,6 +422,41 @@ mod tests {
         }
         let twist = Deformer::new(&mesh, Deform::by_name("twist").unwrap()).unwrap();
         assert_eq!(twist.rest().positions().len(), mesh.positions().len());
+    }
+
+    /// Every animation gives the same bits for a vertex whatever range it
+    /// is asked in (chunks of any size, not aligned to triangles or copies).
+    #[test]
+    fn ranges_give_the_bits_of_the_whole() {
+        let mesh = crate::generate::icosphere(2);
+        let mut animations: Vec<Box<dyn Animation>> = every_deform()
+            .into_iter()
+            .map(|d| Box::new(Deformer::new(&mesh, d).unwrap()) as Box<dyn Animation>)
+            .collect();
+        let moved = mesh.transformed(1.5, Vec3::X).unwrap();
+        let names = ["a".to_string(), "b".to_string()];
+        animations.push(Box::new(
+            Keyframes::new(vec![mesh.clone(), moved], &names).unwrap(),
+        ));
+        let crowd = crate::scene::crowd::Crowd::new(mesh.clone(), 5, 8.0, 3).unwrap();
+        animations.push(Box::new(crowd.walk(4.0).unwrap()));
+        for (a, animation) in animations.iter().enumerate() {
+            let n = animation.rest().positions().len();
+            for time in [0.0, 0.37, 1.0] {
+                let mut whole = vec![Vec3::NAN; n];
+                animation.positions_at(time, &mut whole);
+                for chunk in [1, 2, 7, 100, n] {
+                    let mut parts = vec![Vec3::NAN; n];
+                    for (c, out) in parts.chunks_mut(chunk).enumerate() {
+                        animation.positions_range(time, c * chunk, out);
+                    }
+                    assert!(
+                        parts == whole,
+                        "animation {a}, time {time}, chunks of {chunk}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

@@ -249,10 +249,24 @@ impl Crowd {
     /// The flattened crowd's vertex positions at `time` seconds into `out`
     /// (one entry per vertex of every copy, copy after copy).
     fn write_positions(&self, time: f32, out: &mut [Vec3]) {
-        let nv = self.model.positions().len();
-        for (i, copy) in out.chunks_exact_mut(nv).enumerate() {
+        self.write_positions_range(time, 0, out);
+    }
+
+    /// The flattened crowd's positions of vertices `first..first +
+    /// out.len()` at `time` seconds: each copy's transform once, for the
+    /// part of the copy in the range.
+    fn write_positions_range(&self, time: f32, first: usize, out: &mut [Vec3]) {
+        let model = self.model.positions();
+        let nv = model.len();
+        if nv == 0 {
+            return;
+        }
+        let end = first + out.len();
+        for i in first / nv..end.div_ceil(nv) {
             let to_world = self.transform_at(i, time);
-            for (p, q) in copy.iter_mut().zip(self.model.positions()) {
+            let (lo, hi) = ((i * nv).max(first), ((i + 1) * nv).min(end));
+            let copy = &mut out[lo - first..hi - first];
+            for (p, q) in copy.iter_mut().zip(&model[lo - i * nv..hi - i * nv]) {
                 *p = to_world.transform_point3(*q);
             }
         }
@@ -321,8 +335,9 @@ impl Animation for CrowdWalk {
         &self.rest
     }
 
-    fn positions_at(&self, time: f32, out: &mut [Vec3]) {
-        self.crowd.write_positions(self.seconds_at(time), out);
+    fn positions_range(&self, time: f32, first: usize, out: &mut [Vec3]) {
+        self.crowd
+            .write_positions_range(self.seconds_at(time), first, out);
     }
 }
 

@@ -27,16 +27,23 @@
 //! # Ok::<(), kdray::Error>(())
 //! ```
 
-use glam::{Affine3A, Vec2, Vec3};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
+
+use glam::{Affine3A, Vec2};
 
 use super::animation::Animation;
 use super::crowd::CrowdWalk;
 use super::instance::Instances;
-use super::{Material, Scene, SceneParts, DEFAULT_CREASE_DEGREES};
+use super::{InstancedObject, Material, Scene, SceneParts, DEFAULT_CREASE_DEGREES};
 use crate::build::{build_exact, BuildConfig, Builder};
 use crate::geometry::Mesh;
 use crate::kdtree::{Layers, Traceable};
+use crate::runtime::WorkerPool;
 use crate::{Error, KdTree};
+
+/// Vertices per chunk of the parallel animation pass.
+const CHUNK: usize = 4096;
 
 /// A moving part of a scene: an animation and how it looks.
 pub struct DynamicPart {
@@ -87,14 +94,20 @@ struct CrowdLayer {
     walk: CrowdWalk,
     instances: Instances,
     transforms: Vec<Affine3A>,
-    /// Where its vertices start in the scene's positions.
-    start: usize,
 }
 
 /// A scene of a static part, built once, and moving parts, rebuilt every
 /// frame; see the module docs.
+///
+/// A frame's update ([`DynamicScene::set_time_on`]) touches only what
+/// moves: the moving parts' vertices and normals, written on the worker
+/// pool, and the instanced crowd's transforms (one per copy, whatever the
+/// model's size: its copies are shaded from the one object-space model,
+/// [`Scene::with_instances`]). The static part's positions and normals are
+/// written once, when the scene is made.
 pub struct DynamicScene {
-    /// Shading data of every triangle: the static ones, then each part's.
+    /// Shading data of every triangle: the static ones, then each part's,
+    /// then the instanced crowd's copies.
     scene: Scene,
     parts: Vec<DynamicPart>,
     /// Where each part's vertices start in `dynamic_mesh`.
@@ -105,9 +118,12 @@ pub struct DynamicScene {
     static_builds: usize,
     dynamic_mesh: Mesh,
     dynamic_tree: KdTree,
-    /// The positions of every vertex, static then dynamic, for the scene.
-    positions: Vec<Vec3>,
     crowd: Option<CrowdLayer>,
+    /// The time of the last update that succeeded (a failed one goes back
+    /// to it).
+    time: f32,
+    /// The pool of [`DynamicScene::set_time`]: one worker, inline.
+    inline: Arc<WorkerPool>,
     /// The third layer when there is no instanced crowd.
     empty: KdTree,
 }
@@ -148,12 +164,9 @@ impl DynamicScene {
             part_starts.push(start);
             start += rest.positions().len();
         }
-        // The merged mesh and its shading parts.
-        let crowd_rest = crowd.as_ref().map(|c| c.walk.rest().clone());
-        let mut pieces = vec![&statics.mesh, &dynamic_mesh];
-        pieces.extend(crowd_rest.as_ref());
-        let all = Mesh::concat(&pieces)?;
-        let crowd_start = static_vertices + dynamic_mesh.positions().len();
+        // The merged mesh of the static and moving triangles, and its
+        // shading parts.
+        let all = Mesh::concat(&[&statics.mesh, &dynamic_mesh])?;
         let statics_mesh = statics.mesh;
         let mut materials = statics.materials;
         if materials.is_empty() {
@@ -161,7 +174,7 @@ impl DynamicScene {
         }
         let mut triangle_materials = statics.triangle_materials;
         triangle_materials.resize(static_len, 0);
-        // The crowd's material (its triangles come last, below).
+        // The crowd's material (its copies come last, below).
         let crowd_material = crowd.as_ref().map(|c| {
             materials.push(c.material.clone());
             materials.len() as u32 - 1
@@ -186,15 +199,11 @@ impl DynamicScene {
                 triangle_materials.extend(part.triangle_materials.iter().map(|&m| base + m));
             }
         }
-        if let (Some(c), Some(m)) = (&crowd, crowd_material) {
-            triangle_materials.extend(std::iter::repeat_n(m, c.walk.rest().len()));
-        }
         let uvs = statics.uvs.map(|mut uvs| {
             uvs.resize(all.len(), [Vec2::NAN; 3]);
             uvs
         });
-        let positions = all.positions().to_vec();
-        let scene = Scene::from_parts(SceneParts {
+        let mut scene = Scene::from_parts(SceneParts {
             mesh: all,
             materials,
             triangle_materials,
@@ -204,20 +213,26 @@ impl DynamicScene {
             lights: statics.lights,
         })?
         .with_derived_normals(DEFAULT_CREASE_DEGREES);
-        let crowd = match crowd {
-            Some(InstancedCrowd { walk, .. }) => {
+        let crowd = match (crowd, crowd_material) {
+            (Some(InstancedCrowd { walk, .. }), Some(material)) => {
                 // The top-level tree is over a few boxes: one worker.
                 let top = Builder::new(BuildConfig::default().with_threads(1));
                 let mut transforms = Vec::with_capacity(walk.crowd().len());
                 walk.crowd().transforms_at(0.0, &mut transforms)?;
+                let object = InstancedObject {
+                    mesh: walk.crowd().model().clone(),
+                    material,
+                    normals: None,
+                    uvs: None,
+                };
+                scene = scene.with_instances(object, &transforms)?;
                 Some(CrowdLayer {
                     instances: Instances::from_crowd(walk.crowd(), 0.0, top)?,
                     transforms,
                     walk,
-                    start: crowd_start,
                 })
             }
-            None => None,
+            _ => None,
         };
         Ok(DynamicScene {
             scene,
@@ -229,32 +244,93 @@ impl DynamicScene {
             static_builds: 0,
             dynamic_mesh,
             dynamic_tree: KdTree::empty(),
-            positions,
             crowd,
+            time: 0.0,
+            inline: Arc::new(WorkerPool::new(1)?),
             empty: KdTree::empty(),
         })
     }
 
-    /// Move every part to `time` (0 to 1): the dynamic mesh and the scene's
-    /// positions and normals. The trees are not touched: call
-    /// [`DynamicScene::rebuild`] next.
+    /// [`DynamicScene::set_time_on`] on the calling thread alone.
     pub fn set_time(&mut self, time: f32) -> Result<(), Error> {
-        let dynamic = &mut self.positions[self.static_vertices..];
-        for (part, &start) in self.parts.iter().zip(&self.part_starts) {
-            let n = part.animation.rest().positions().len();
-            part.animation
-                .positions_at(time.clamp(0.0, 1.0), &mut dynamic[start..start + n]);
+        let inline = self.inline.clone();
+        self.set_time_on(&inline, time)
+    }
+
+    /// Move every part to `time` (0 to 1; clamped), on `pool`'s workers:
+    /// the moving parts' vertices in the dynamic mesh and the scene, their
+    /// normals derived again, and the instanced crowd's transforms. The
+    /// static part and the trees are not touched: call
+    /// [`DynamicScene::rebuild`] next. The result is the same, bit for
+    /// bit, at any thread count; after the first frame it allocates
+    /// nothing.
+    ///
+    /// Fails with [`Error::Config`] for a time that is not a number and
+    /// with [`Error::NonFiniteVertex`] (the index is the dynamic mesh's) if
+    /// an animation writes a coordinate that is not finite; the scene is
+    /// then moved back to the last time that succeeded.
+    pub fn set_time_on(&mut self, pool: &WorkerPool, time: f32) -> Result<(), Error> {
+        if time.is_nan() {
+            return Err(Error::Config {
+                field: "time",
+                message: "the animation time is not a number".into(),
+            });
         }
-        self.dynamic_mesh
-            .set_positions(&dynamic[..self.dynamic_mesh.positions().len()])?;
+        let time = time.clamp(0.0, 1.0);
+        match self.move_to(pool, time) {
+            Ok(()) => {
+                self.time = time;
+                Ok(())
+            }
+            Err(e) => {
+                // The last time worked, and works again.
+                let _ = self.move_to(pool, self.time);
+                Err(e)
+            }
+        }
+    }
+
+    /// [`DynamicScene::set_time_on`] without the way back.
+    fn move_to(&mut self, pool: &WorkerPool, time: f32) -> Result<(), Error> {
         if let Some(c) = &mut self.crowd {
-            c.walk
-                .positions_at(time.clamp(0.0, 1.0), &mut self.positions[c.start..]);
-            c.walk
-                .crowd()
-                .transforms_at(c.walk.seconds_at(time), &mut c.transforms)?;
+            let seconds = c.walk.seconds_at(time);
+            c.walk.crowd().transforms_at(seconds, &mut c.transforms)?;
+            self.scene.set_instance_transforms(&c.transforms)?;
         }
-        self.scene.set_positions(&self.positions)
+        // The moving vertices, chunk by chunk, each chunk checked.
+        let (parts, starts) = (&self.parts, &self.part_starts);
+        let bad = AtomicUsize::new(usize::MAX);
+        pool.for_each_chunk_mut(self.dynamic_mesh.positions_mut(), CHUNK, |first, out| {
+            let end = first + out.len();
+            for (part, &start) in parts.iter().zip(starts) {
+                let n = part.animation.rest().positions().len();
+                let (lo, hi) = (first.max(start), end.min(start + n));
+                if lo < hi {
+                    part.animation.positions_range(
+                        time,
+                        lo - start,
+                        &mut out[lo - first..hi - first],
+                    );
+                }
+            }
+            if let Some(k) = out.iter().position(|p| !p.is_finite()) {
+                bad.fetch_min(first + k, Ordering::Relaxed);
+            }
+        });
+        let positions = self.dynamic_mesh.positions();
+        let vertex = bad.into_inner();
+        if let Some(p) = positions.get(vertex) {
+            return Err(Error::NonFiniteVertex {
+                vertex,
+                position: p.to_array(),
+            });
+        }
+        // Into the scene, with their normals.
+        let vertices = self.static_vertices..self.static_vertices + positions.len();
+        let triangles = self.static_mesh.len()..self.static_mesh.len() + self.dynamic_mesh.len();
+        self.scene
+            .set_part_positions(pool, vertices, triangles, positions);
+        Ok(())
     }
 
     /// Rebuild the dynamic tree from scratch with `builder` (its memory is
@@ -283,12 +359,20 @@ impl DynamicScene {
         Layers::new([&self.static_tree, &self.dynamic_tree, crowd])
     }
 
+    /// Every triangle of the frame as one world-space mesh: static, moving,
+    /// then the instanced crowd's copies (what one tree over the whole
+    /// scene would be built from; it allocates, for checks).
+    pub fn merged_mesh(&self) -> Result<Mesh, Error> {
+        self.scene.flattened_mesh()
+    }
+
     /// The instanced crowd's two-level structure, if the scene has one.
     pub fn instances(&self) -> Option<&Instances> {
         self.crowd.as_ref().map(|c| &c.instances)
     }
 
-    /// The scene to shade: every triangle, static then dynamic.
+    /// The scene to shade: every triangle, static then dynamic, then the
+    /// instanced crowd's copies (shaded as instances).
     pub fn scene(&self) -> &Scene {
         &self.scene
     }

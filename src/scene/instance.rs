@@ -231,23 +231,8 @@ impl Instances {
     /// [`Error::Geometry`], leaving the structure as it was, when the count
     /// differs or a transform is not finite and invertible.
     pub fn update<T: Transform>(&mut self, transforms: &[T]) -> Result<(), Error> {
-        if transforms.len() != self.instances.len() {
-            return Err(Error::Geometry(format!(
-                "{} transforms for {} instances",
-                transforms.len(),
-                self.instances.len()
-            )));
-        }
         // Check every transform before changing anything.
-        if let Some(i) = transforms
-            .iter()
-            .position(|a| inverse_linear(&a.to_affine()).is_none())
-        {
-            return Err(Error::Geometry(format!(
-                "instance {i}: the transform {:?} is not finite and invertible",
-                transforms[i].to_affine()
-            )));
-        }
+        check_transforms(transforms, self.instances.len())?;
         // The exact-ish world boxes, and the scene's extent.
         let mut scene = Aabb::EMPTY;
         for ((inst, b), a) in self
@@ -425,9 +410,31 @@ const _: () = {
     shared::<Instances>();
 };
 
+/// `Ok` when there are `count` transforms and each is finite and
+/// invertible; otherwise an [`Error::Geometry`] that names the first bad
+/// one.
+pub(crate) fn check_transforms<T: Transform>(transforms: &[T], count: usize) -> Result<(), Error> {
+    if transforms.len() != count {
+        return Err(Error::Geometry(format!(
+            "{} transforms for {count} instances",
+            transforms.len(),
+        )));
+    }
+    match transforms
+        .iter()
+        .position(|a| inverse_linear(&a.to_affine()).is_none())
+    {
+        Some(i) => Err(Error::Geometry(format!(
+            "instance {i}: the transform {:?} is not finite and invertible",
+            transforms[i].to_affine()
+        ))),
+        None => Ok(()),
+    }
+}
+
 /// The inverse of `a`'s linear part and its condition number
 /// `‖L‖∞ ‖L⁻¹‖∞`, or `None` when `a` is not finite or not invertible.
-fn inverse_linear(a: &Affine3A) -> Option<(Mat3A, f32)> {
+pub(crate) fn inverse_linear(a: &Affine3A) -> Option<(Mat3A, f32)> {
     let l = a.matrix3;
     if !(l.is_finite() && a.translation.is_finite()) || l.determinant() == 0.0 {
         return None;

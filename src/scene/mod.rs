@@ -27,6 +27,6 @@ pub mod obj;
 pub(crate) mod texture;
 
 pub(crate) use model::Surface;
-pub use model::{Material, PointLight, Scene, SceneParts, View};
+pub use model::{InstancedObject, Material, PointLight, Scene, SceneParts, View};
 pub use normals::{derive_normals, DEFAULT_CREASE_DEGREES};
 pub use texture::Texture;

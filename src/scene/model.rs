@@ -2,12 +2,19 @@
 //! per-corner shading normals and texture coordinates, textures and point
 //! lights, and a viewpoint to see it from.
 
-use glam::{Vec2, Vec3};
+use std::ops::Range;
 
+use glam::{Affine3A, Mat3A, Vec2, Vec3};
+
+use super::instance::{check_transforms, inverse_linear};
 use super::normals::{NormalDeriver, DEFAULT_CREASE_DEGREES};
 use super::texture::Texture;
-use crate::geometry::{Hit, Mesh, Ray};
+use crate::geometry::{Hit, Mesh, Ray, Transform, MAX_TRIANGLES};
+use crate::runtime::WorkerPool;
 use crate::Error;
+
+/// Vertices per chunk of the parallel copy of moved positions.
+const COPY_CHUNK: usize = 16_384;
 
 /// A point light.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -110,6 +117,67 @@ pub struct Scene {
     /// The crease angle when the normals are derived from the positions
     /// (and so follow them when they move), with the adjacency reused.
     derived: Option<(f32, NormalDeriver)>,
+    /// Copies of one object after the mesh's triangles, shaded from the
+    /// object ([`Scene::with_instances`]).
+    instanced: Option<InstancedShading>,
+}
+
+/// The object that [`Scene::with_instances`] places: its surface in object
+/// space, kept once however many copies there are.
+#[derive(Clone, Debug, Default)]
+pub struct InstancedObject {
+    /// The object's triangles, in object space.
+    pub mesh: Mesh,
+    /// The material of every copy, an index into the scene's materials.
+    pub material: u32,
+    /// Shading normals at the corners of each triangle, in object space;
+    /// `None`: derived from the positions ([`derive_normals`](super::derive_normals),
+    /// [`DEFAULT_CREASE_DEGREES`]).
+    pub normals: Option<Vec<[Vec3; 3]>>,
+    /// Texture coordinates at the corners of each triangle (NaN: none), or
+    /// `None`.
+    pub uvs: Option<Vec<[Vec2; 3]>>,
+}
+
+/// The instanced part of a scene: the object and each copy's placement.
+#[derive(Clone, Debug)]
+struct InstancedShading {
+    object: InstancedObject,
+    /// Unit corner normals in object space.
+    normals: Vec<[Vec3; 3]>,
+    placements: Vec<Placement>,
+}
+
+/// Where one copy is: object to world, and the matrix that carries its
+/// normals (the inverse transpose of the linear part).
+#[derive(Clone, Copy, Debug)]
+struct Placement {
+    to_world: Affine3A,
+    normal_matrix: Mat3A,
+}
+
+impl InstancedShading {
+    /// Which copy holds instanced triangle `local`, and its object triangle.
+    #[inline]
+    fn locate(&self, local: usize) -> (&Placement, usize) {
+        let n = self.object.mesh.len();
+        (&self.placements[local / n], local % n)
+    }
+
+    /// The placements of `transforms`, or the first that is not finite and
+    /// invertible.
+    fn place<T: Transform>(&mut self, transforms: &[T]) -> Result<(), Error> {
+        check_transforms(transforms, self.placements.len())?;
+        for (p, t) in self.placements.iter_mut().zip(transforms) {
+            let to_world = t.to_affine();
+            let (inverse, _) = inverse_linear(&to_world).expect("checked above");
+            *p = Placement {
+                to_world,
+                normal_matrix: inverse.transpose(),
+            };
+        }
+        Ok(())
+    }
 }
 
 /// What shading needs to know about a hit.
@@ -168,6 +236,173 @@ impl Scene {
             deriver.derive(&self.mesh, *crease, normals);
         }
         Ok(())
+    }
+
+    /// Move the vertices `vertices` to `positions` (which are finite) and
+    /// derive the normals of `triangles` again on `pool`, touching nothing
+    /// else: the triangles must be the ones that use those vertices, and no
+    /// other triangle may use them (a part joined with [`Mesh::concat`]).
+    /// The same bits as [`Scene::set_positions`] of the whole, with no
+    /// allocation.
+    pub(crate) fn set_part_positions(
+        &mut self,
+        pool: &WorkerPool,
+        vertices: Range<usize>,
+        triangles: Range<usize>,
+        positions: &[Vec3],
+    ) {
+        debug_assert_eq!(vertices.len(), positions.len());
+        let first = vertices.start;
+        pool.for_each_chunk_mut(
+            &mut self.mesh.positions_mut()[vertices.clone()],
+            COPY_CHUNK,
+            |i, out| out.copy_from_slice(&positions[i..i + out.len()]),
+        );
+        debug_assert!(self.mesh.positions()[first..first + positions.len()] == *positions);
+        if let (Some((crease, deriver)), Some(normals)) = (&mut self.derived, &mut self.normals) {
+            deriver.derive_part(pool, &self.mesh, *crease, vertices, triangles, normals);
+        }
+    }
+
+    /// The scene with `transforms.len()` copies of `object` after its own
+    /// triangles, each placed by its transform (glam's `Affine3A` or
+    /// `Mat4`, or a mint matrix with the `mint` feature). Copy `k`'s
+    /// triangle `j` is primitive `mesh().len() + k * object.mesh.len() + j`:
+    /// the numbering of a tree over [`Scene::mesh`] and an
+    /// [`Instances`](super::instance::Instances) of the object, traced as
+    /// [`Layers`](crate::kdtree::Layers) in that order. A hit on a copy is
+    /// shaded from the object: its corners moved by the transform (the bits
+    /// [`Crowd::flatten_at`](super::crowd::Crowd::flatten_at) writes), its
+    /// normals by the inverse transpose. Moving the copies is
+    /// [`Scene::set_instance_transforms`], `O(copies)`.
+    ///
+    /// Fails with [`Error::Geometry`] when the scene already has instances,
+    /// the material does not exist, the normals or texture coordinates do
+    /// not match the object, the copies hold more than [`MAX_TRIANGLES`]
+    /// triangles with the mesh, or a transform is not finite and invertible.
+    pub fn with_instances<T: Transform>(
+        mut self,
+        object: InstancedObject,
+        transforms: &[T],
+    ) -> Result<Scene, Error> {
+        if self.instanced.is_some() {
+            return Err(Error::Geometry("the scene already has instances".into()));
+        }
+        let n = object.mesh.len();
+        if object.material as usize >= self.materials.len() {
+            return Err(Error::Geometry(format!(
+                "the instanced object has material {}, but there are {} materials",
+                object.material,
+                self.materials.len()
+            )));
+        }
+        for (what, len) in [
+            ("normal triples", object.normals.as_ref().map(Vec::len)),
+            (
+                "texture coordinate triples",
+                object.uvs.as_ref().map(Vec::len),
+            ),
+        ] {
+            if let Some(len) = len.filter(|&len| len != n) {
+                return Err(Error::Geometry(format!(
+                    "{len} {what} for an instanced object of {n} triangles"
+                )));
+            }
+        }
+        let total = (n as u128) * (transforms.len() as u128) + self.mesh.len() as u128;
+        if total > MAX_TRIANGLES as u128 {
+            return Err(Error::Geometry(format!(
+                "{} copies of {n} triangles and {} more are over {MAX_TRIANGLES} triangles",
+                transforms.len(),
+                self.mesh.len()
+            )));
+        }
+        let normals = match &object.normals {
+            Some(given) => given
+                .iter()
+                .map(|c| c.map(Vec3::normalize_or_zero))
+                .collect(),
+            None => super::derive_normals(&object.mesh, DEFAULT_CREASE_DEGREES),
+        };
+        let placement = Placement {
+            to_world: Affine3A::IDENTITY,
+            normal_matrix: Mat3A::IDENTITY,
+        };
+        let mut shading = InstancedShading {
+            placements: vec![placement; transforms.len()],
+            object,
+            normals,
+        };
+        shading.place(transforms)?;
+        if n > 0 && !transforms.is_empty() {
+            self.reflective |= self.materials[shading.object.material as usize].is_reflective();
+        }
+        self.instanced = Some(shading);
+        Ok(self)
+    }
+
+    /// New transforms for the copies of [`Scene::with_instances`] (one
+    /// frame): `O(copies)`, no allocation. Fails with [`Error::Geometry`],
+    /// changing nothing, when the scene has no instances, the count
+    /// differs, or a transform is not finite and invertible.
+    pub fn set_instance_transforms<T: Transform>(&mut self, transforms: &[T]) -> Result<(), Error> {
+        match &mut self.instanced {
+            Some(shading) => shading.place(transforms),
+            None => Err(Error::Geometry("the scene has no instances".into())),
+        }
+    }
+
+    /// How many primitives a tree to render this scene with must hold: the
+    /// mesh's triangles and the instanced copies'.
+    pub fn prim_count(&self) -> usize {
+        self.mesh.len()
+            + self
+                .instanced
+                .as_ref()
+                .map_or(0, |i| i.object.mesh.len() * i.placements.len())
+    }
+
+    /// The world-space corners of primitive `prim` (a triangle of the mesh,
+    /// or of an instanced copy). Panics if `prim >= prim_count()`.
+    pub fn triangle(&self, prim: u32) -> [Vec3; 3] {
+        let prim = prim as usize;
+        match prim.checked_sub(self.mesh.len()) {
+            None => self.mesh.triangle(prim),
+            Some(local) => {
+                let shading = self.instanced.as_ref().expect("a primitive of the scene");
+                let (p, j) = shading.locate(local);
+                shading
+                    .object
+                    .mesh
+                    .triangle(j)
+                    .map(|q| p.to_world.transform_point3(q))
+            }
+        }
+    }
+
+    /// Every primitive as one world-space mesh: the mesh, then each
+    /// instanced copy (what a tree over everything would be built from; it
+    /// allocates, for checks and conversions).
+    pub fn flattened_mesh(&self) -> Result<Mesh, Error> {
+        let Some(shading) = &self.instanced else {
+            return Ok(self.mesh.clone());
+        };
+        let object = &shading.object.mesh;
+        let copies: Vec<Mesh> = shading
+            .placements
+            .iter()
+            .map(|p| {
+                let positions = object
+                    .positions()
+                    .iter()
+                    .map(|&q| p.to_world.transform_point3(q))
+                    .collect();
+                Mesh::new(positions, object.triangles().to_vec())
+            })
+            .collect::<Result<_, _>>()?;
+        let mut all: Vec<&Mesh> = vec![&self.mesh];
+        all.extend(&copies);
+        Mesh::concat(&all)
     }
 
     /// A scene from its parts, checked: per-triangle arrays match the mesh,
@@ -251,10 +486,13 @@ impl Scene {
             lights,
             reflective,
             derived: None,
+            instanced: None,
         })
     }
 
-    /// Take the scene apart (derived normals come out as given ones).
+    /// Take the scene apart (derived normals come out as given ones). The
+    /// copies of [`Scene::with_instances`] are not among the parts;
+    /// [`Scene::flattened_mesh`] gives their triangles.
     pub fn into_parts(self) -> SceneParts {
         SceneParts {
             mesh: self.mesh,
@@ -267,7 +505,8 @@ impl Scene {
         }
     }
 
-    /// The geometry (build the tree over this).
+    /// The geometry (build the tree over this), without the copies of
+    /// [`Scene::with_instances`], which come after it.
     pub fn mesh(&self) -> &Mesh {
         &self.mesh
     }
@@ -310,51 +549,164 @@ impl Scene {
     /// True when some material has a texture and some triangle has texture
     /// coordinates: only then is a texture ever looked up.
     pub fn has_textures(&self) -> bool {
-        self.uvs.is_some() && self.materials.iter().any(|m| m.diffuse_texture.is_some())
+        let instanced_uvs = self
+            .instanced
+            .as_ref()
+            .is_some_and(|i| i.object.uvs.is_some());
+        (self.uvs.is_some() || instanced_uvs)
+            && self.materials.iter().any(|m| m.diffuse_texture.is_some())
     }
 
-    /// The surface at `hit` of `ray` on the triangle with corners
-    /// `[a, b, c]` (triangle `hit.prim` of the mesh).
+    /// The surface at `hit` of `ray` (on primitive `hit.prim`).
     #[inline]
-    pub(crate) fn surface(&self, ray: &Ray, hit: &Hit, [a, b, c]: [Vec3; 3]) -> Surface {
+    pub(crate) fn surface(&self, ray: &Ray, hit: &Hit) -> Surface {
         let prim = hit.prim as usize;
-        let (u, v) = (hit.u, hit.v);
-        let w = 1.0 - u - v;
-        let position = a * w + b * u + c * v;
-        let mut normal = (b - a).cross(c - a).normalize_or_zero();
-        if normal.dot(ray.dir) > 0.0 {
-            normal = -normal;
-        }
-        let shading_normal = match &self.normals {
-            Some(normals) => {
-                let [n0, n1, n2] = normals[prim];
-                let n = (n0 * w + n1 * u + n2 * v).normalize_or(normal);
-                if n.dot(normal) < 0.0 {
-                    -n
-                } else {
-                    n
-                }
-            }
-            None => normal,
+        let Some(local) = prim.checked_sub(self.mesh.len()) else {
+            return shade(
+                ray,
+                hit,
+                self.mesh.triangle(prim),
+                self.normals.as_ref().map(|n| n[prim]),
+                self.uvs.as_ref().map(|uvs| uvs[prim]),
+                self.triangle_material(hit.prim),
+            );
         };
-        let uv = self.uvs.as_ref().and_then(|uvs| {
-            let [t0, t1, t2] = uvs[prim];
-            let uv = t0 * w + t1 * u + t2 * v;
-            uv.is_finite().then_some(uv)
-        });
-        Surface {
-            position,
-            normal,
-            shading_normal,
-            material: self.triangle_material(hit.prim),
-            uv,
+        let shading = self.instanced.as_ref().expect("a primitive of the scene");
+        let (p, j) = shading.locate(local);
+        let object = &shading.object;
+        let corners = object
+            .mesh
+            .triangle(j)
+            .map(|q| p.to_world.transform_point3(q));
+        let normals = shading.normals[j].map(|n| p.normal_matrix * n);
+        let uvs = object.uvs.as_ref().map(|uvs| uvs[j]);
+        shade(ray, hit, corners, Some(normals), uvs, object.material)
+    }
+}
+
+/// The surface at `hit` of `ray` on the triangle with corners `[a, b, c]`,
+/// corner normals (need not be unit length) and texture coordinates.
+#[inline]
+fn shade(
+    ray: &Ray,
+    hit: &Hit,
+    [a, b, c]: [Vec3; 3],
+    normals: Option<[Vec3; 3]>,
+    uvs: Option<[Vec2; 3]>,
+    material: u32,
+) -> Surface {
+    let (u, v) = (hit.u, hit.v);
+    let w = 1.0 - u - v;
+    let position = a * w + b * u + c * v;
+    let mut normal = (b - a).cross(c - a).normalize_or_zero();
+    if normal.dot(ray.dir) > 0.0 {
+        normal = -normal;
+    }
+    let shading_normal = match normals {
+        Some([n0, n1, n2]) => {
+            let n = (n0 * w + n1 * u + n2 * v).normalize_or(normal);
+            if n.dot(normal) < 0.0 {
+                -n
+            } else {
+                n
+            }
         }
+        None => normal,
+    };
+    let uv = uvs.and_then(|[t0, t1, t2]| {
+        let uv = t0 * w + t1 * u + t2 * v;
+        uv.is_finite().then_some(uv)
+    });
+    Surface {
+        position,
+        normal,
+        shading_normal,
+        material,
+        uv,
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn instances_are_checked() {
+        let object = || InstancedObject {
+            mesh: crate::generate::icosphere(1),
+            ..InstancedObject::default()
+        };
+        let t = [Affine3A::IDENTITY; 3];
+        let cube = || Scene::from_mesh(crate::generate::cube());
+        let geometry = |r: Result<Scene, Error>| matches!(r, Err(Error::Geometry(_)));
+        let bad_material = InstancedObject {
+            material: 1,
+            ..object()
+        };
+        assert!(geometry(cube().with_instances(bad_material, &t)));
+        let bad_normals = InstancedObject {
+            normals: Some(vec![]),
+            ..object()
+        };
+        assert!(geometry(cube().with_instances(bad_normals, &t)));
+        let singular = Affine3A::from_scale(Vec3::new(1.0, 0.0, 1.0));
+        assert!(geometry(cube().with_instances(object(), &[singular])));
+        let mut plain = cube();
+        assert!(plain.set_instance_transforms(&t).is_err());
+        let mut s = cube().with_instances(object(), &t).unwrap();
+        assert!(geometry(s.clone().with_instances(object(), &t)));
+        assert_eq!(s.prim_count(), 12 + 3 * 80);
+        assert!(s.set_instance_transforms(&t[..2]).is_err());
+        assert!(s.set_instance_transforms(&[t[0], t[1], singular]).is_err());
+        // A failed update changes nothing.
+        assert_eq!(s.triangle(12 + 80), object().mesh.triangle(0));
+    }
+
+    #[test]
+    fn copies_shade_as_their_flattened_triangles() {
+        let object = crate::generate::icosphere(2);
+        let transforms = [
+            Affine3A::from_translation(Vec3::X * 3.0),
+            Affine3A::from_scale_rotation_translation(
+                Vec3::splat(2.0),
+                glam::Quat::from_rotation_y(0.7),
+                Vec3::new(0.0, 1.0, -4.0),
+            ),
+        ];
+        let floor = crate::generate::cube();
+        let inst = Scene::from_mesh(floor.clone())
+            .with_instances(
+                InstancedObject {
+                    mesh: object.clone(),
+                    ..InstancedObject::default()
+                },
+                &transforms,
+            )
+            .unwrap();
+        let flat = Scene::from_mesh(inst.flattened_mesh().unwrap());
+        assert_eq!(flat.mesh().len(), inst.prim_count());
+        let ray = Ray::new(Vec3::new(0.1, 10.0, 0.2), -Vec3::Y);
+        for prim in 0..inst.prim_count() as u32 {
+            assert_eq!(inst.triangle(prim), flat.mesh().triangle(prim as usize));
+            let hit = Hit {
+                prim,
+                t: 1.0,
+                u: 0.2,
+                v: 0.3,
+            };
+            let (a, b) = (inst.surface(&ray, &hit), flat.surface(&ray, &hit));
+            assert_eq!(
+                (a.position, a.normal, a.material),
+                (b.position, b.normal, b.material)
+            );
+            assert!(
+                (a.shading_normal - b.shading_normal).length() < 1e-5,
+                "{prim}: {} against {}",
+                a.shading_normal,
+                b.shading_normal
+            );
+        }
+    }
 
     #[test]
     fn parts_are_checked() {

@@ -129,7 +129,7 @@ pub fn run(args: &Args) -> Result<(), Error> {
     println!(
         "kdray animate: {what}: {} static + {} moving triangles, {} frames at {} x {}, {} threads",
         scene.static_mesh().len(),
-        scene.scene().mesh().len() - scene.static_mesh().len(),
+        scene.scene().prim_count() - scene.static_mesh().len(),
         args.frames,
         camera.width,
         camera.height,
@@ -152,7 +152,7 @@ pub fn run(args: &Args) -> Result<(), Error> {
     for f in 0..frames {
         let time = kdray::scene::animation::frame_time(f, frames);
         let t0 = Instant::now();
-        scene.set_time(time)?;
+        scene.set_time_on(&pool, time)?;
         let t1 = Instant::now();
         scene.rebuild(&builder)?;
         let t2 = Instant::now();
