@@ -4,6 +4,7 @@
 //! A *phase* is one call of [`WorkerPool::broadcast`],
 //! [`for_each_slice`](WorkerPool::for_each_slice),
 //! [`for_each_chunk_mut`](WorkerPool::for_each_chunk_mut),
+//! [`for_each_chunk_pair_mut`](WorkerPool::for_each_chunk_pair_mut),
 //! [`map_reduce`](WorkerPool::map_reduce) or
 //! [`run_tasks`](WorkerPool::run_tasks): every worker runs the phase's closure
 //! once, and the call returns when all of them are done. The calling thread
@@ -79,6 +80,7 @@ const INLINE_RESULT_BYTES: usize = 1024;
 /// - **Phases.** Each of [`broadcast`](Self::broadcast),
 ///   [`for_each_slice`](Self::for_each_slice),
 ///   [`for_each_chunk_mut`](Self::for_each_chunk_mut),
+///   [`for_each_chunk_pair_mut`](Self::for_each_chunk_pair_mut),
 ///   [`map_reduce`](Self::map_reduce) and [`run_tasks`](Self::run_tasks) runs
 ///   its closure on every worker and returns when all are done. The calling
 ///   thread is worker 0. Starting a phase makes no heap allocation. With one
@@ -308,6 +310,42 @@ impl WorkerPool {
             let next = chunks.lock().next();
             let Some((c, chunk)) = next else { break };
             f(c * chunk_len, chunk);
+        });
+    }
+
+    /// [`for_each_chunk_mut`](Self::for_each_chunk_mut) over two slices
+    /// of one length cut at the same places: `f(first, a_chunk, b_chunk)`
+    /// (for a pass that writes two arrays item by item).
+    ///
+    /// # Panics
+    ///
+    /// When the lengths differ; otherwise as [`broadcast`](Self::broadcast).
+    pub fn for_each_chunk_pair_mut<A, B, F>(&self, a: &mut [A], b: &mut [B], chunk_len: usize, f: F)
+    where
+        A: Send,
+        B: Send,
+        F: Fn(usize, &mut [A], &mut [B]) + Sync,
+    {
+        assert_eq!(
+            a.len(),
+            b.len(),
+            "for_each_chunk_pair_mut: slices of two lengths"
+        );
+        let chunk_len = chunk_len.max(1);
+        let inline = self.threads == 1 || a.len() <= chunk_len;
+        let pairs = a.chunks_mut(chunk_len).zip(b.chunks_mut(chunk_len));
+        if inline {
+            let _entered = self.enter();
+            for (c, (a, b)) in pairs.enumerate() {
+                f(c * chunk_len, a, b);
+            }
+            return;
+        }
+        let chunks = Mutex::new(pairs.enumerate());
+        self.broadcast(|_| loop {
+            let next = chunks.lock().next();
+            let Some((c, (a, b))) = next else { break };
+            f(c * chunk_len, a, b);
         });
     }
 

@@ -69,6 +69,28 @@ fn for_each_chunk_mut_hands_out_every_chunk_once() {
 }
 
 #[test]
+fn for_each_chunk_pair_mut_cuts_both_slices_alike() {
+    common::within(LIMIT, || {
+        for threads in THREADS {
+            let pool = WorkerPool::new(threads).unwrap();
+            for (len, chunk) in [(0, 4), (3, 1), (10_007, 512)] {
+                let mut a = vec![0u32; len];
+                let mut b = vec![0u64; len];
+                pool.for_each_chunk_pair_mut(&mut a, &mut b, chunk, |first, x, y| {
+                    assert_eq!(x.len(), y.len());
+                    for (k, (x, y)) in x.iter_mut().zip(y).enumerate() {
+                        *x += (first + k) as u32;
+                        *y += 2 * (first + k) as u64;
+                    }
+                });
+                assert!(a.iter().enumerate().all(|(i, &x)| x == i as u32));
+                assert!(b.iter().enumerate().all(|(i, &y)| y == 2 * i as u64));
+            }
+        }
+    });
+}
+
+#[test]
 fn for_each_slice_writes_equal_the_sequential_result() {
     common::within(LIMIT, || {
         let len = 300_001;

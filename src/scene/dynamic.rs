@@ -297,39 +297,45 @@ impl DynamicScene {
             c.walk.crowd().transforms_at(seconds, &mut c.transforms)?;
             self.scene.set_instance_transforms(&c.transforms)?;
         }
-        // The moving vertices, chunk by chunk, each chunk checked.
+        // The moving vertices, chunk by chunk, each chunk checked and
+        // copied into the scene.
         let (parts, starts) = (&self.parts, &self.part_starts);
+        let vertices =
+            self.static_vertices..self.static_vertices + self.dynamic_mesh.positions().len();
+        let triangles = self.static_mesh.len()..self.static_mesh.len() + self.dynamic_mesh.len();
         let bad = AtomicUsize::new(usize::MAX);
-        pool.for_each_chunk_mut(self.dynamic_mesh.positions_mut(), CHUNK, |first, out| {
-            let end = first + out.len();
-            for (part, &start) in parts.iter().zip(starts) {
-                let n = part.animation.rest().positions().len();
-                let (lo, hi) = (first.max(start), end.min(start + n));
-                if lo < hi {
-                    part.animation.positions_range(
-                        time,
-                        lo - start,
-                        &mut out[lo - first..hi - first],
-                    );
+        pool.for_each_chunk_pair_mut(
+            self.dynamic_mesh.positions_mut(),
+            self.scene.part_positions_mut(vertices.clone()),
+            CHUNK,
+            |first, out, copy| {
+                let end = first + out.len();
+                for (part, &start) in parts.iter().zip(starts) {
+                    let n = part.animation.rest().positions().len();
+                    let (lo, hi) = (first.max(start), end.min(start + n));
+                    if lo < hi {
+                        part.animation.positions_range(
+                            time,
+                            lo - start,
+                            &mut out[lo - first..hi - first],
+                        );
+                    }
                 }
-            }
-            if let Some(k) = out.iter().position(|p| !p.is_finite()) {
-                bad.fetch_min(first + k, Ordering::Relaxed);
-            }
-        });
-        let positions = self.dynamic_mesh.positions();
+                if let Some(k) = out.iter().position(|p| !p.is_finite()) {
+                    bad.fetch_min(first + k, Ordering::Relaxed);
+                }
+                copy.copy_from_slice(out);
+            },
+        );
         let vertex = bad.into_inner();
-        if let Some(p) = positions.get(vertex) {
+        if let Some(p) = self.dynamic_mesh.positions().get(vertex) {
             return Err(Error::NonFiniteVertex {
                 vertex,
                 position: p.to_array(),
             });
         }
-        // Into the scene, with their normals.
-        let vertices = self.static_vertices..self.static_vertices + positions.len();
-        let triangles = self.static_mesh.len()..self.static_mesh.len() + self.dynamic_mesh.len();
-        self.scene
-            .set_part_positions(pool, vertices, triangles, positions);
+        // Their normals.
+        self.scene.derive_part_normals(pool, vertices, triangles);
         Ok(())
     }
 

@@ -13,9 +13,6 @@ use crate::geometry::{Hit, Mesh, Ray, Transform, MAX_TRIANGLES};
 use crate::runtime::WorkerPool;
 use crate::Error;
 
-/// Vertices per chunk of the parallel copy of moved positions.
-const COPY_CHUNK: usize = 16_384;
-
 /// A point light.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PointLight {
@@ -238,27 +235,24 @@ impl Scene {
         Ok(())
     }
 
-    /// Move the vertices `vertices` to `positions` (which are finite) and
-    /// derive the normals of `triangles` again on `pool`, touching nothing
-    /// else: the triangles must be the ones that use those vertices, and no
-    /// other triangle may use them (a part joined with [`Mesh::concat`]).
-    /// The same bits as [`Scene::set_positions`] of the whole, with no
-    /// allocation.
-    pub(crate) fn set_part_positions(
+    /// The positions of the vertices `vertices`, to write in place (crate
+    /// code keeps them finite); call [`Scene::derive_part_normals`] after.
+    pub(crate) fn part_positions_mut(&mut self, vertices: Range<usize>) -> &mut [Vec3] {
+        &mut self.mesh.positions_mut()[vertices]
+    }
+
+    /// Derive the normals of `triangles` again on `pool` after their
+    /// vertices `vertices` moved ([`Scene::part_positions_mut`]), touching
+    /// nothing else: the triangles must be the ones that use those
+    /// vertices, and no other triangle may use them (a part joined with
+    /// [`Mesh::concat`]). The same bits as [`Scene::set_positions`] of the
+    /// whole, with no allocation.
+    pub(crate) fn derive_part_normals(
         &mut self,
         pool: &WorkerPool,
         vertices: Range<usize>,
         triangles: Range<usize>,
-        positions: &[Vec3],
     ) {
-        debug_assert_eq!(vertices.len(), positions.len());
-        let first = vertices.start;
-        pool.for_each_chunk_mut(
-            &mut self.mesh.positions_mut()[vertices.clone()],
-            COPY_CHUNK,
-            |i, out| out.copy_from_slice(&positions[i..i + out.len()]),
-        );
-        debug_assert!(self.mesh.positions()[first..first + positions.len()] == *positions);
         if let (Some((crease, deriver)), Some(normals)) = (&mut self.derived, &mut self.normals) {
             deriver.derive_part(pool, &self.mesh, *crease, vertices, triangles, normals);
         }
