@@ -38,9 +38,21 @@ use kdray::{Aabb, Error, Hit, KdTree, Mesh, Ray, Vec3};
 
 /// The most triangles a `build` input makes, so that every input runs in
 /// milliseconds.
-const MAX_FUZZ_TRIANGLES: usize = 2000;
+const MAX_FUZZ_TRIANGLES: usize = 256;
 /// The most triangles whose vertices and edge midpoints get rays.
 const RAY_TRIANGLES: usize = 24;
+/// Rays through one triangle's points (`rays_through`): 7 points, up to
+/// 3 rays each.
+const RAYS_PER_TRIANGLE: usize = 21;
+/// The largest mesh whose trees are built a second time, by a rebuild and
+/// by the exact builder on one thread, to check they come out the same.
+const REBUILD_CHECK_TRIANGLES: usize = 96;
+/// Brute-force triangle tests one `build` input may spend on its rays
+/// (rays times triangles), so that the checks grow with the input no
+/// faster than the build does and the target runs hundreds of inputs a
+/// second: a mesh of 2,000 triangles gets a few dozen rays, one of 20 gets
+/// hundreds.
+const BRUTE_FORCE_BUDGET: usize = 24_000;
 /// The most rays read from the input's tail in `build`, and ray records in
 /// `traverse`.
 const MAX_INPUT_RAYS: usize = 64;
@@ -183,9 +195,9 @@ fn check_tree(what: &str, mesh: &Mesh, tree: &KdTree, reference: &BruteForce, ra
 }
 
 /// Rays through the vertices, edge midpoints and centroids of up to
-/// [`RAY_TRIANGLES`] triangles spread over the mesh: from points around the
-/// mesh's box, and along each axis.
-fn rays_through(mesh: &Mesh) -> Vec<Ray> {
+/// `triangles` (at most [`RAY_TRIANGLES`]) triangles spread over the mesh:
+/// from points around the mesh's box, and along each axis.
+fn rays_through(mesh: &Mesh, triangles: usize) -> Vec<Ray> {
     let n = mesh.len();
     if n == 0 {
         return Vec::new();
@@ -203,7 +215,7 @@ fn rays_through(mesh: &Mesh) -> Vec<Ray> {
         Vec3::new(0.0, 1.0, 0.0),
         Vec3::new(-0.7, -0.2, -1.0),
     ];
-    let stride = n.div_ceil(RAY_TRIANGLES).max(1);
+    let stride = n.div_ceil(triangles.clamp(1, RAY_TRIANGLES)).max(1);
     let mut rays = Vec::new();
     for (k, i) in (0..n).step_by(stride).enumerate() {
         let [a, b, c] = mesh.triangle(i);
@@ -238,10 +250,10 @@ fn rays_through(mesh: &Mesh) -> Vec<Ray> {
     rays
 }
 
-/// Up to [`MAX_INPUT_RAYS`] rays from the rest of the input.
-fn rays_from(input: &mut Input, bounds: Aabb) -> Vec<Ray> {
+/// Up to `max` rays from the rest of the input.
+fn rays_from(input: &mut Input, bounds: Aabb, max: usize) -> Vec<Ray> {
     let mut rays = Vec::new();
-    while !input.is_empty() && rays.len() < MAX_INPUT_RAYS {
+    while !input.is_empty() && rays.len() < max {
         rays.push(read_ray(input, bounds));
     }
     rays
@@ -494,17 +506,24 @@ pub fn check_build(data: &[u8]) {
     }
 
     // Both trees validate and agree with brute force.
-    let mut rays = rays_through(&mesh);
-    rays.extend(rays_from(&mut input, mesh.bounds()));
+    // Rays within the brute-force budget: half through the mesh's own
+    // points (a few triangles' worth at least), half from the input.
+    let affordable = BRUTE_FORCE_BUDGET / mesh.len().max(1);
+    let mut rays = rays_through(&mesh, (affordable / 2 / RAYS_PER_TRIANGLE).max(2));
+    let from_input = (affordable / 2).clamp(8, MAX_INPUT_RAYS);
+    rays.extend(rays_from(&mut input, mesh.bounds(), from_input));
     let reference = BruteForce::new(&mesh);
     match &fast {
         Ok(tree) => {
             check_tree("Builder::build", &mesh, tree, &reference, &rays);
-            // A rebuild into the same tree makes the same tree.
-            let mut again = tree.clone();
-            match builder.rebuild(&mesh, &mut again) {
-                Ok(()) => assert!(again == *tree, "Builder::rebuild made a different tree"),
-                Err(e) => check_build_error("Builder::rebuild", &config, &e),
+            // A rebuild into the same tree makes the same tree (checked on
+            // the smaller meshes, where it costs little next to the rest).
+            if mesh.len() <= REBUILD_CHECK_TRIANGLES {
+                let mut again = tree.clone();
+                match builder.rebuild(&mesh, &mut again) {
+                    Ok(()) => assert!(again == *tree, "Builder::rebuild made a different tree"),
+                    Err(e) => check_build_error("Builder::rebuild", &config, &e),
+                }
             }
         }
         Err(e) => check_build_error("Builder::build", &config, e),
@@ -513,7 +532,10 @@ pub fn check_build(data: &[u8]) {
         Ok(tree) => {
             check_tree("build_exact", &mesh, tree, &reference, &rays);
             // The exact tree does not depend on the thread count.
-            if config.threads != 1 && mesh.len() >= config.serial_threshold {
+            if config.threads != 1
+                && mesh.len() >= config.serial_threshold
+                && mesh.len() <= REBUILD_CHECK_TRIANGLES
+            {
                 let serial = build_exact(&mesh, &config.clone().with_threads(1));
                 if let Ok(serial) = serial {
                     assert!(
@@ -735,7 +757,7 @@ fn check_obj_file(path: &Path) {
         let tree = Builder::new(BuildConfig::fast().with_threads(1))
             .build(mesh)
             .unwrap_or_else(|e| panic!("a loaded mesh does not build: {e}"));
-        let rays = rays_through(mesh);
+        let rays = rays_through(mesh, RAY_TRIANGLES);
         check_tree("loaded mesh", mesh, &tree, &BruteForce::new(mesh), &rays);
         if let Ok(loaded) = &scene {
             render_small(&tree, loaded);

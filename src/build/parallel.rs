@@ -486,12 +486,15 @@ pub(crate) fn build_parallel(
             prim_base: prim_start,
             memory: Charged::resume(meter, ws_bytes),
         };
-        let result = sub.build(cell, geom, LEFT, span, depth, heap, dup);
-        ws.stacks[LEFT].release(span);
-        if let Err(e) = result {
+        // A failed build leaves its lists on the stacks, unreleased (the
+        // spans it took below this one are still live, so releasing this
+        // one would not be last in, first out): the next build starts from
+        // a reset workspace.
+        if let Err(e) = sub.build(cell, geom, LEFT, span, depth, heap, dup) {
             error.lock().get_or_insert(e);
             return;
         }
+        ws.stacks[LEFT].release(span);
         blocks.push(Block {
             id: task.id,
             node_start,
