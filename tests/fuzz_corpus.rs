@@ -55,3 +55,13 @@ fn build_corpus() {
 fn traverse_corpus() {
     replay("traverse", checks::check_traverse);
 }
+
+#[test]
+fn prims_corpus() {
+    replay("prims", checks::check_prims);
+}
+
+#[test]
+fn instances_corpus() {
+    replay("instances", checks::check_instances);
+}

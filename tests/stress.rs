@@ -433,3 +433,31 @@ fn mtl_colour_with_too_few_numbers_is_a_warning_not_a_panic() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn empty_boxes_are_in_no_leaf() {
+    // Boxes of the Primitives path: empty ones (the empty box, inverted on
+    // one axis) among real ones, few (a root leaf) and many (splits and the
+    // parallel clustering), and nothing but empty ones.
+    let real = |i: usize| {
+        let p = Vec3::new((i % 13) as f32, (i / 13 % 11) as f32, (i / 143) as f32);
+        kdray::Aabb::new(p, p + Vec3::splat(0.75))
+    };
+    let empty = |i: usize| match i % 2 {
+        0 => kdray::Aabb::EMPTY,
+        _ => kdray::Aabb::new(Vec3::new(0.0, 2.0, 0.0), Vec3::new(1.0, 1.0, 1.0)),
+    };
+    for n in [1, 3, 40, 5_000] {
+        let boxes: Vec<kdray::Aabb> = (0..n)
+            .map(|i| if i % 3 == 0 { empty(i) } else { real(i) })
+            .collect();
+        let none: Vec<kdray::Aabb> = (0..n).map(empty).collect();
+        for builder in builders() {
+            for set in [&boxes, &none] {
+                let tree = builder.build_prims(&set[..]).unwrap();
+                tree.validate_with(n, |i| set[i])
+                    .unwrap_or_else(|e| panic!("{n} boxes: {e}"));
+            }
+        }
+    }
+}

@@ -786,3 +786,327 @@ fn render_small(tree: &KdTree, loaded: &kdray::scene::obj::LoadedScene) {
         assert_eq!(frame.pixels().len(), 16, "a 4x4 frame has 16 pixels");
     });
 }
+
+// ---------------------------------------------------------------------------
+// The `prims` target
+
+/// The most primitives a `prims` input makes.
+const MAX_FUZZ_PRIMS: usize = 256;
+
+/// One primitive of `prims`: its box, and the triangle inside it that a
+/// ray hits (none for an empty box).
+struct BoxedTriangle {
+    bounds: Aabb,
+    triangle: Option<[Vec3; 3]>,
+}
+
+/// Decode a primitive: two points (special values, grid values or raw
+/// bits) make a box, ordered, as given (possibly inverted, so empty), a
+/// point, or the empty box; its triangle spans the box corner to corner or
+/// sits inside it.
+fn read_boxed_triangle(input: &mut Input) -> BoxedTriangle {
+    let tag = input.u8();
+    let mut point = || Vec3::new(input.float(), input.float(), input.float());
+    let (a, b) = (point(), point());
+    let bounds = match tag & 3 {
+        0 => Aabb::new(a.min(b), a.max(b)),
+        1 => Aabb::new(a, b),
+        2 => Aabb::new(a, a),
+        _ => Aabb::EMPTY,
+    };
+    if bounds.is_empty() || !bounds.is_finite() {
+        return BoxedTriangle {
+            bounds,
+            triangle: None,
+        };
+    }
+    // Corners at fractions of the box, by weights that cannot overflow.
+    let at = |f: Vec3| bounds.min * (Vec3::ONE - f) + bounds.max * f;
+    let triangle = if tag & 4 == 0 {
+        // From corner to corner: the triangle's box is the box.
+        [
+            bounds.min,
+            bounds.max,
+            Vec3::new(bounds.max.x, bounds.min.y, bounds.max.z),
+        ]
+    } else {
+        [
+            at(Vec3::new(0.25, 0.5, 0.75)),
+            at(Vec3::new(0.75, 0.25, 0.5)),
+            at(Vec3::new(0.5, 0.75, 0.25)),
+        ]
+    };
+    BoxedTriangle {
+        bounds,
+        triangle: Some(triangle),
+    }
+}
+
+/// The `prims` target: a config and boxes, each with a triangle inside it,
+/// built with [`Builder::build_prims`] (the `Primitives` path, boxes only).
+/// A bad config is [`Error::Config`], a box that is neither empty nor
+/// finite an [`Error::Geometry`]; otherwise the tree validates against the
+/// boxes, never offers a primitive with an empty box, and its closest hit
+/// and occlusion over the triangles equal brute force over them, bit for
+/// bit.
+pub fn check_prims(data: &[u8]) {
+    let mut input = Input::new(data);
+    let config = read_config(&mut input);
+    let n = match input.u8() {
+        255 => input.u16() as usize % (MAX_FUZZ_PRIMS + 1),
+        n => n as usize % (MAX_FUZZ_PRIMS + 1),
+    };
+    let prims: Vec<BoxedTriangle> = (0..n).map(|_| read_boxed_triangle(&mut input)).collect();
+    let boxes: Vec<Aabb> = prims.iter().map(|p| p.bounds).collect();
+    let builder = Builder::new(config.clone());
+    let result = builder.build_prims(&boxes[..]);
+    if let Err(e) = config.validate() {
+        assert!(
+            matches!(result, Err(Error::Config { .. })),
+            "build_prims: bad config {config:?} ({e}) gave {result:?}"
+        );
+        return;
+    }
+    let bad = boxes.iter().position(|b| !b.is_empty() && !b.is_finite());
+    let tree = match (result, bad) {
+        (Err(Error::Geometry(_)), Some(_)) => return,
+        (other, Some(i)) => panic!("build_prims: box {i} {:?} gave {other:?}", boxes[i]),
+        (Err(e), None) => return check_build_error("build_prims", &config, &e),
+        (Ok(tree), None) => tree,
+    };
+    if let Err(e) = tree.validate_with(n, |i| boxes[i]) {
+        panic!("build_prims: the tree does not validate: {e}");
+    }
+    // The triangles as a mesh, for rays through their points.
+    let hittable: Vec<(u32, [Vec3; 3])> = prims
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| p.triangle.map(|t| (i as u32, t)))
+        .collect();
+    let positions: Vec<Vec3> = hittable.iter().flat_map(|(_, t)| *t).collect();
+    let indices = (0..hittable.len() as u32)
+        .map(|k| [3 * k, 3 * k + 1, 3 * k + 2])
+        .collect();
+    let mesh = Mesh::new(positions, indices).expect("finite triangles");
+    let affordable = BRUTE_FORCE_BUDGET / mesh.len().max(1);
+    let mut rays = rays_through(&mesh, (affordable / 2 / RAYS_PER_TRIANGLE).max(2));
+    let bounds = if mesh.is_empty() {
+        Aabb::new(Vec3::ZERO, Vec3::ONE)
+    } else {
+        mesh.bounds()
+    };
+    rays.extend(rays_from(
+        &mut input,
+        bounds,
+        (affordable / 2).clamp(8, MAX_INPUT_RAYS),
+    ));
+    let one = |i: u32, ray: &Ray| {
+        let t = prims[i as usize]
+            .triangle
+            .unwrap_or_else(|| panic!("the tree offered primitive {i}, whose box is empty"));
+        kdray::kdtree::brute_force_intersect_triangles(std::iter::once((i, t)), ray)
+    };
+    for ray in &rays {
+        let want = kdray::kdtree::brute_force_intersect_triangles(hittable.iter().copied(), ray);
+        let got = tree.intersect_with(ray, |i| one(i, ray));
+        assert_eq!(
+            hit_bits(got),
+            hit_bits(want),
+            "build_prims: intersect_with differs from brute force for {ray:?}: tree {got:?}, brute force {want:?}"
+        );
+        let occluded = tree.occluded_with(ray, |i| one(i, ray).is_some());
+        assert_eq!(
+            occluded,
+            want.is_some(),
+            "build_prims: occluded_with is {occluded} for {ray:?}, brute force hits {want:?}"
+        );
+    }
+    // A rebuild into the same tree makes the same tree.
+    if n <= REBUILD_CHECK_TRIANGLES {
+        let mut again = tree.clone();
+        match builder.rebuild_prims(&boxes[..], &mut again) {
+            Ok(()) => assert!(again == tree, "rebuild_prims made a different tree"),
+            Err(e) => check_build_error("rebuild_prims", &config, &e),
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// The `instances` target
+
+/// The most instances an `instances` input places.
+const MAX_FUZZ_INSTANCES: usize = 24;
+
+/// How far from the scene (in scene extents) the rays of `instances` start:
+/// the two-level structure is exact out to about 60 (see
+/// `kdray::scene::instance::PAD_REACH`).
+const INSTANCE_RAY_REACH: f32 = 40.0;
+
+/// The objects of `instances`, their exact trees built once: a cube, a
+/// sphere, a needle-and-zero-area mix, and an empty object.
+fn instance_objects() -> &'static [KdTree] {
+    static OBJECTS: OnceLock<Vec<KdTree>> = OnceLock::new();
+    OBJECTS.get_or_init(|| {
+        use kdray::generate;
+        let config = BuildConfig::default().with_threads(1);
+        [
+            generate::cube(),
+            generate::icosphere(1),
+            Mesh::concat(&[&generate::needles(6, 2), &generate::zero_area_mix(6, 3)])
+                .expect("finite"),
+        ]
+        .iter()
+        .map(|m| build_exact(m, &config).expect("builds"))
+        .chain([KdTree::empty()])
+        .collect()
+    })
+}
+
+/// One transform: a rotation, scale and translation from grid values; any
+/// twelve numbers (special values and raw bits); a singular one (a zero
+/// scale on an axis); or a huge or tiny scale.
+fn read_transform(input: &mut Input) -> glam::Affine3A {
+    use glam::{Affine3A, Quat};
+    let tag = input.u8();
+    let grid = |input: &mut Input| (input.u8() as i8) as f32 * 0.25;
+    let turned = |input: &mut Input, scale: Vec3| {
+        let axis = Vec3::new(grid(input), grid(input), grid(input)).normalize_or(Vec3::Y);
+        let angle = grid(input);
+        let at = Vec3::new(grid(input), grid(input), grid(input)) * 4.0;
+        Affine3A::from_scale_rotation_translation(scale, Quat::from_axis_angle(axis, angle), at)
+    };
+    match tag % 4 {
+        0 => {
+            let s = |input: &mut Input| 0.25 + (input.u8() % 32) as f32 * 0.125;
+            let scale = Vec3::new(s(input), s(input), s(input));
+            turned(input, scale)
+        }
+        1 => Affine3A::from_cols_array(&std::array::from_fn(|_| input.float())),
+        2 => {
+            let mut scale = Vec3::ONE;
+            scale[(input.u8() % 3) as usize] = 0.0;
+            turned(input, scale)
+        }
+        _ => {
+            const SCALES: [f32; 4] = [1e20, 1e-20, 1e12, 1e-12];
+            let scale = Vec3::splat(SCALES[(input.u8() % 4) as usize]);
+            turned(input, scale)
+        }
+    }
+}
+
+/// True for a transform the structure must accept: finite, with a linear
+/// part far from singular (so its inverse and condition number are finite).
+fn plainly_invertible(a: &glam::Affine3A) -> bool {
+    let det = a.matrix3.determinant().abs();
+    let size = a
+        .matrix3
+        .to_cols_array()
+        .iter()
+        .fold(0f32, |m, x| m.max(x.abs()));
+    a.is_finite() && (1e-6..=1e6).contains(&det) && size <= 1e3
+}
+
+/// The `instances` target: instances of fixed objects placed by transforms
+/// from the bytes (including singular, huge and non-finite ones), then
+/// moved by a second set. A bad object index or a transform that is not
+/// finite and invertible is an [`Error::Geometry`] (and a failed update
+/// leaves the structure as it was); a plainly invertible set is accepted,
+/// and whatever is accepted validates and answers exactly as the two-level
+/// brute force ([`Instances::brute_force_intersect`]) on rays aimed at the
+/// instances and rays from the input, starting within
+/// [`INSTANCE_RAY_REACH`] scene extents.
+pub fn check_instances(data: &[u8]) {
+    use kdray::scene::instance::Instances;
+    let objects = instance_objects();
+    let mut input = Input::new(data);
+    let count = input.u8() as usize % (MAX_FUZZ_INSTANCES + 1);
+    let which: Vec<usize> = (0..count)
+        .map(|_| input.u8() as usize % (objects.len() + 1))
+        .collect();
+    let transforms: Vec<glam::Affine3A> = (0..count).map(|_| read_transform(&mut input)).collect();
+    let builder = Builder::new(BuildConfig::default().with_threads(1));
+    let result = Instances::new(builder, objects.to_vec(), &which, &transforms);
+    let in_range = which.iter().all(|&o| o < objects.len());
+    let plain = transforms.iter().all(plainly_invertible);
+    let mut scene = match result {
+        Ok(scene) => {
+            assert!(in_range, "Instances::new accepted an object out of range");
+            scene
+        }
+        Err(Error::Geometry(e)) => {
+            assert!(
+                !(in_range && plain),
+                "Instances::new refused plain transforms: {e}"
+            );
+            return;
+        }
+        Err(e) => panic!("Instances::new failed with {e}, not a geometry error"),
+    };
+    check_instance_rays(&scene, &mut input);
+    // A second frame: refused and left as it was, or moved and exact.
+    let moved: Vec<glam::Affine3A> = (0..count).map(|_| read_transform(&mut input)).collect();
+    let before = (scene.instances().to_vec(), scene.world_boxes().to_vec());
+    match scene.update(&moved) {
+        Ok(()) => check_instance_rays(&scene, &mut input),
+        Err(Error::Geometry(e)) => {
+            assert!(
+                !moved.iter().all(plainly_invertible),
+                "update refused plain transforms: {e}"
+            );
+            assert!(
+                before == (scene.instances().to_vec(), scene.world_boxes().to_vec()),
+                "a failed update changed the structure"
+            );
+        }
+        Err(e) => panic!("Instances::update failed with {e}, not a geometry error"),
+    }
+}
+
+/// Validate `scene` and hold it to its brute force on rays at its
+/// instances and rays from the input.
+fn check_instance_rays(scene: &kdray::scene::instance::Instances, input: &mut Input) {
+    if let Err(e) = scene.validate() {
+        panic!("instances: the structure does not validate: {e}");
+    }
+    if scene.prim_count() == 0 {
+        return;
+    }
+    let bounds = scene.bounds();
+    let centre = bounds.center();
+    let extent = bounds.extent().max_element();
+    if !(centre.is_finite() && extent.is_finite()) {
+        return;
+    }
+    // At a few triangles of every instance, from a few extents away.
+    let mut rays = Vec::new();
+    let step = (scene.prim_count() / 48).max(1);
+    for (k, prim) in (0..scene.prim_count() as u32).step_by(step).enumerate() {
+        let [a, b, c] = scene.triangle(prim);
+        let target = (a + b + c) / 3.0;
+        let away = Vec3::new((k % 3) as f32 - 1.0, 1.0, (k % 5) as f32 * 0.5 - 1.0);
+        let origin = centre + away * (2.0 * extent);
+        rays.push(Ray::new(origin, target - origin));
+    }
+    // From the input: origins within the reach, any direction.
+    while !input.is_empty() && rays.len() < 48 + MAX_INPUT_RAYS {
+        let f = |input: &mut Input| (input.u8() as i8) as f32 / 127.0 * INSTANCE_RAY_REACH;
+        let origin = centre + Vec3::new(f(input), f(input), f(input)) * extent;
+        let dir = Vec3::new(input.float(), input.float(), input.float());
+        rays.push(Ray::new(origin, dir));
+    }
+    for ray in &rays {
+        let want = scene.brute_force_intersect(ray);
+        let got = scene.intersect(ray);
+        assert_eq!(
+            hit_bits(got),
+            hit_bits(want),
+            "instances: intersect differs from the two-level brute force for {ray:?}: {got:?} against {want:?}"
+        );
+        assert_eq!(
+            scene.occluded(ray),
+            want.is_some(),
+            "instances: occluded disagrees with brute force for {ray:?} ({want:?})"
+        );
+    }
+}

@@ -379,10 +379,16 @@ fn build_node_tree(
     memory.recycle(&params)?;
     let SerialMemory { chunks, ws } = &mut *memory;
     let ws_bytes = ws.capacity_bytes();
-    let root = ws.stacks[LEFT].alloc(n);
-    for (i, slot) in ws.stacks[LEFT].get_mut(root).iter_mut().enumerate() {
-        *slot = i as u32;
+    // Every primitive but those with an empty box, which no node refers to.
+    let mut root = ws.stacks[LEFT].alloc(n);
+    let mut live = 0;
+    for (i, b) in boxes.as_slice().iter().enumerate() {
+        if !b.is_empty() {
+            ws.stacks[LEFT].get_mut(root)[live] = i as u32;
+            live += 1;
+        }
     }
+    ws.stacks[LEFT].shrink(&mut root, live);
     let mut sub = Subtree {
         params: &params,
         boxes,

@@ -435,7 +435,7 @@ pub(crate) fn build_parallel(
                 let mut geom = PrimBox::default();
                 let cell_box = PrimBox::from(cell);
                 for (i, b) in boxes.as_slice().iter().enumerate() {
-                    if clusters.contains(j, b.lo[axis], b.hi[axis]) {
+                    if clusters.contains(j, b.lo[axis], b.hi[axis]) && !b.is_empty() {
                         list[count] = i as u32;
                         count += 1;
                         geom = geom.union(&b.clip(&cell_box));

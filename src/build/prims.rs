@@ -40,6 +40,13 @@ impl PrimBox {
         Aabb::new(self.lo.into(), self.hi.into())
     }
 
+    /// True when the box holds no point (a primitive that is never hit,
+    /// and never referenced).
+    #[inline]
+    pub(super) fn is_empty(&self) -> bool {
+        self.lo.cmpgt(self.hi).any()
+    }
+
     /// The common part of this box and `cell`.
     #[inline]
     pub(super) fn clip(&self, cell: &PrimBox) -> PrimBox {

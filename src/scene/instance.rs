@@ -567,6 +567,8 @@ mod tests {
         ];
         let s = Instances::new(builder(), objects, &[0, 1], &t).unwrap();
         assert!(s.world_boxes()[0].is_empty());
+        // The empty instance's box is in no leaf.
+        s.validate().unwrap();
         assert_eq!(s.locate(0), (1, 0));
         let ray = Ray::new(Vec3::new(2.5, 0.5, 5.0), -Vec3::Z);
         let hit = s.intersect(&ray).unwrap();
