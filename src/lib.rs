@@ -39,6 +39,9 @@ pub use error::{Error, Result};
 #[doc = include_str!("../README.md")]
 pub struct ReadmeDoctests;
 pub use geometry::{Aabb, Hit, Mesh, Ray};
+/// The glam kdray's public types come from (`Vec3`, `Affine3A`, `Mat4`),
+/// for code that must name them without depending on that glam version.
+pub use glam;
 pub use glam::{Vec2, Vec3};
 pub use kdray_runtime as runtime;
 pub use kdtree::{KdTree, NodeTree, TreeStats};

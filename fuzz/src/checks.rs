@@ -867,7 +867,9 @@ pub fn check_prims(data: &[u8]) {
         );
         return;
     }
-    let bad = boxes.iter().position(|b| !b.is_empty() && !b.is_finite());
+    let bad = boxes
+        .iter()
+        .position(|b| b.min.is_nan() || b.max.is_nan() || (!b.is_empty() && !b.is_finite()));
     let tree = match (result, bad) {
         (Err(Error::Geometry(_)), Some(_)) => return,
         (other, Some(i)) => panic!("build_prims: box {i} {:?} gave {other:?}", boxes[i]),
@@ -965,8 +967,8 @@ fn instance_objects() -> &'static [KdTree] {
 /// One transform: a rotation, scale and translation from grid values; any
 /// twelve numbers (special values and raw bits); a singular one (a zero
 /// scale on an axis); or a huge or tiny scale.
-fn read_transform(input: &mut Input) -> glam::Affine3A {
-    use glam::{Affine3A, Quat};
+fn read_transform(input: &mut Input) -> kdray::glam::Affine3A {
+    use kdray::glam::{Affine3A, Quat};
     let tag = input.u8();
     let grid = |input: &mut Input| (input.u8() as i8) as f32 * 0.25;
     let turned = |input: &mut Input, scale: Vec3| {
@@ -996,15 +998,19 @@ fn read_transform(input: &mut Input) -> glam::Affine3A {
 }
 
 /// True for a transform the structure must accept: finite, with a linear
-/// part far from singular (so its inverse and condition number are finite).
-fn plainly_invertible(a: &glam::Affine3A) -> bool {
+/// part far from singular (so its inverse and condition number are finite)
+/// and a translation far from overflow (so the world boxes are finite).
+fn plainly_invertible(a: &kdray::glam::Affine3A) -> bool {
     let det = a.matrix3.determinant().abs();
     let size = a
         .matrix3
         .to_cols_array()
         .iter()
         .fold(0f32, |m, x| m.max(x.abs()));
-    a.is_finite() && (1e-6..=1e6).contains(&det) && size <= 1e3
+    a.is_finite()
+        && (1e-6..=1e6).contains(&det)
+        && size <= 1e3
+        && a.translation.abs().max_element() <= 1e30
 }
 
 /// The `instances` target: instances of fixed objects placed by transforms
@@ -1024,7 +1030,8 @@ pub fn check_instances(data: &[u8]) {
     let which: Vec<usize> = (0..count)
         .map(|_| input.u8() as usize % (objects.len() + 1))
         .collect();
-    let transforms: Vec<glam::Affine3A> = (0..count).map(|_| read_transform(&mut input)).collect();
+    let transforms: Vec<kdray::glam::Affine3A> =
+        (0..count).map(|_| read_transform(&mut input)).collect();
     let builder = Builder::new(BuildConfig::default().with_threads(1));
     let result = Instances::new(builder, objects.to_vec(), &which, &transforms);
     let in_range = which.iter().all(|&o| o < objects.len());
@@ -1045,7 +1052,8 @@ pub fn check_instances(data: &[u8]) {
     };
     check_instance_rays(&scene, &mut input);
     // A second frame: refused and left as it was, or moved and exact.
-    let moved: Vec<glam::Affine3A> = (0..count).map(|_| read_transform(&mut input)).collect();
+    let moved: Vec<kdray::glam::Affine3A> =
+        (0..count).map(|_| read_transform(&mut input)).collect();
     let before = (scene.instances().to_vec(), scene.world_boxes().to_vec());
     match scene.update(&moved) {
         Ok(()) => check_instance_rays(&scene, &mut input),

@@ -167,7 +167,9 @@ impl Builder {
     }
 
     /// [`Builder::build_prims`] into an existing tree, reusing its memory.
-    /// Every box must be finite or empty (an empty box is never referenced).
+    /// Every box must be finite or empty (an empty box is never referenced),
+    /// with no NaN coordinate: otherwise [`Error::Geometry`] names the first
+    /// that is not.
     pub fn rebuild_prims<P: Primitives + ?Sized>(
         &self,
         prims: &P,
@@ -181,12 +183,13 @@ impl Builder {
                 crate::geometry::MAX_TRIANGLES
             )));
         }
+        // A NaN anywhere is an error, even in a box empty on another axis.
         if let Some(i) = (0..n).find(|&i| {
             let b = prims.bounds(i);
-            !b.is_empty() && !b.is_finite()
+            b.min.is_nan() || b.max.is_nan() || (!b.is_empty() && !b.is_finite())
         }) {
             return Err(Error::Geometry(format!(
-                "primitive {i} has a non-finite box {:?}",
+                "primitive {i} has a box that is neither finite nor empty: {:?}",
                 prims.bounds(i)
             )));
         }

@@ -311,7 +311,9 @@ pub(crate) fn parallel_bounds(
             for (k, slot) in chunk.iter_mut().enumerate() {
                 let b = bounds(c * CHUNK + k);
                 *slot = PrimBox::from(b);
-                local = local.union(b);
+                if !b.is_empty() {
+                    local = local.union(b);
+                }
             }
         }
         let mut s = scene.lock();

@@ -111,7 +111,9 @@ impl PrimBoxes {
         for (i, slot) in self.boxes.iter_mut().enumerate() {
             let b = bounds(i);
             *slot = PrimBox::from(b);
-            scene = scene.union(b);
+            if !b.is_empty() {
+                scene = scene.union(b);
+            }
         }
         scene
     }

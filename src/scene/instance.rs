@@ -231,10 +231,45 @@ impl Instances {
     /// [`Error::Geometry`], leaving the structure as it was, when the count
     /// differs or a transform is not finite and invertible.
     pub fn update<T: Transform>(&mut self, transforms: &[T]) -> Result<(), Error> {
-        // Check every transform before changing anything.
+        // Check every transform, and that every world box with its margin
+        // stays finite, before changing anything.
         check_transforms(transforms, self.instances.len())?;
-        // The exact-ish world boxes, and the scene's extent.
-        let mut scene = Aabb::EMPTY;
+        let object_box = |inst: &Instance| self.objects[inst.object()].bounds();
+        let scene = self
+            .instances
+            .iter()
+            .zip(transforms)
+            .fold(Aabb::EMPTY, |scene, (inst, a)| {
+                scene.union(transformed_box(&a.to_affine(), object_box(inst)))
+            });
+        // The rounding margin (see PAD_MAGNITUDE).
+        let extent = if scene.is_empty() {
+            0.0
+        } else {
+            scene.extent().max_element()
+        };
+        let padded = |inst: &Instance, a: &Affine3A| {
+            let object = object_box(inst);
+            let b = transformed_box(a, object);
+            if b.is_empty() {
+                return b;
+            }
+            let (_, condition) = inverse_linear(a).expect("checked above");
+            let magnitude = max_abs(b).max(max_abs(object));
+            let pad = condition * (PAD_MAGNITUDE * magnitude + PAD_REACH * extent);
+            Aabb::new(b.min - Vec3::splat(pad), b.max + Vec3::splat(pad))
+        };
+        for (i, (inst, a)) in self.instances.iter().zip(transforms).enumerate() {
+            let b = padded(inst, &a.to_affine());
+            if !b.is_empty() && !b.is_finite() {
+                return Err(Error::Geometry(format!(
+                    "instance {i}: the transform {:?} takes its object's box out of the \
+                     finite numbers ({b:?} with the rounding margin)",
+                    a.to_affine()
+                )));
+            }
+        }
+        // Now the frame: the instances and their boxes.
         for ((inst, b), a) in self
             .instances
             .iter_mut()
@@ -243,29 +278,13 @@ impl Instances {
         {
             let a = &a.to_affine();
             let (to_object, condition) = inverse_linear(a).expect("checked above");
+            *b = padded(inst, a);
             *inst = Instance {
                 to_world: *a,
                 to_object,
                 condition,
                 ..*inst
             };
-            *b = transformed_box(a, self.objects[inst.object()].bounds());
-            scene = scene.union(*b);
-        }
-        // The rounding margin (see PAD_MAGNITUDE).
-        let extent = if scene.is_empty() {
-            0.0
-        } else {
-            scene.extent().max_element()
-        };
-        for (inst, b) in self.instances.iter().zip(&mut self.boxes) {
-            if b.is_empty() {
-                continue;
-            }
-            let object = self.objects[inst.object()].bounds();
-            let magnitude = max_abs(*b).max(max_abs(object));
-            let pad = inst.condition * (PAD_MAGNITUDE * magnitude + PAD_REACH * extent);
-            *b = Aabb::new(b.min - Vec3::splat(pad), b.max + Vec3::splat(pad));
         }
         self.builder.rebuild_prims(&self.boxes[..], &mut self.top)
     }
