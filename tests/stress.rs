@@ -461,3 +461,40 @@ fn empty_boxes_are_in_no_leaf() {
         }
     }
 }
+
+#[test]
+fn ray_along_a_flat_scene_far_from_the_origin() {
+    // Found by the `prims` fuzzer: two triangles in the plane x = -5.45e23
+    // (a flat scene box), and a ray from that plane almost parallel to it.
+    // The triangle test hits at t = 1e-16, 4 units off the plane in x where
+    // floats are 7e16 apart; the traversal took the box's faces as exact
+    // planes and missed the hit.
+    let c = -5.452018e23f32;
+    let positions = vec![
+        Vec3::new(c, -2.7176619e23, -1.3630045e23),
+        Vec3::new(c, -4.0764927e23, -2.726009e23),
+        Vec3::new(c, -1.3588309e23, -4.0890134e23),
+        Vec3::new(c, c, c),
+        Vec3::new(c, 8.2831e-41, 0.0),
+        Vec3::new(c, c, 0.0),
+    ];
+    let mesh = Mesh::new(positions, vec![[3, 4, 5], [0, 1, 2]]).unwrap();
+    let ray = Ray::with_interval(
+        Vec3::new(c, -2.726009e23, -2.726009e23),
+        Vec3::new(3.6028797e16, -9.086697e22, 9.086697e22),
+        0.0,
+        1.0000001,
+    );
+    // Rays alike: nudged off the plane, and parallel to it (x = 0).
+    let mut rays = vec![ray];
+    for k in 1..6 {
+        let mut r = ray;
+        r.dir.x = 3.6e16 * k as f32 * if k % 2 == 0 { -1.0 } else { 1.0 };
+        rays.push(r);
+    }
+    let mut parallel = ray;
+    parallel.dir.x = 0.0;
+    rays.push(parallel);
+    assert!(kdray::kdtree::brute_force_intersect(&mesh, &ray).is_some());
+    check("a flat scene at 5e23", &mesh, &rays);
+}

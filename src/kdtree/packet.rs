@@ -86,7 +86,7 @@ use std::mem::MaybeUninit;
 use glam::Vec3;
 
 use super::original_hit;
-use super::traverse::crossing_tolerance;
+use super::traverse::{axis_tolerance, crossing_tolerance, position_slack};
 use super::{KdTree, Node, MAX_DEPTH};
 use crate::geometry::{
     intersect_lane, intersect_triangle, CanonicalRay, Hit, Ray, RayShear, TriangleHit,
@@ -183,8 +183,9 @@ struct Packet {
     /// Origin and inverse direction, by world axis.
     org: [Lanes; 3],
     inv: [Lanes; 3],
-    /// Crossing tolerance of each lane.
-    tol: Lanes,
+    /// Crossing tolerance of each lane, by world axis (see
+    /// `traverse::axis_tolerance`).
+    tol: [Lanes; 3],
     t_min: Lanes,
     t_max: Lanes,
     /// Origin in the shear's axis order (`kx`, `ky`, `kz`).
@@ -527,7 +528,7 @@ impl KdTree {
             t1: [0.0; N],
             org: *org,
             inv: [[0.0; N]; 3],
-            tol: [0.0; N],
+            tol: [[0.0; N]; 3],
             t_min: *t_min,
             t_max: *t_max,
             org_k: [org[kx], org[ky], org[kz]],
@@ -542,8 +543,12 @@ impl KdTree {
         let (lo, hi) = (self.topo.bounds.min, self.topo.bounds.max);
         let mut hit_box = [false; N];
         for i in 0..N {
-            // `Aabb::ray_slabs`: slabs of every axis; an infinite inverse (a
-            // direction component too small to invert) is a slab test.
+            // `Aabb::ray_slabs` on the box grown by the planes' slack:
+            // slabs of every axis; an infinite inverse (a direction
+            // component too small to invert) is a slab test.
+            let origin = Vec3::new(org[0][i], org[1][i], org[2][i]);
+            let slack = position_slack(&self.topo.bounds, origin);
+            let (lo, hi) = (lo - Vec3::splat(slack), hi + Vec3::splat(slack));
             let mut t0 = f32::NEG_INFINITY;
             let mut t1 = f32::INFINITY;
             let mut outside = false;
@@ -569,7 +574,9 @@ impl KdTree {
             hit_box[i] = !outside & (t0 <= t1);
             p.t0[i] = t0;
             p.t1[i] = t1;
-            p.tol[i] = tol;
+            for a in 0..3 {
+                p.tol[a][i] = axis_tolerance(tol, slack, p.inv[a][i]);
+            }
             // The shear of the watertight test.
             p.sx[i] = dir[kx][i] / dir[kz][i];
             p.sy[i] = dir[ky][i] / dir[kz][i];
@@ -820,15 +827,15 @@ impl Packet {
         } else {
             (right, left)
         };
-        let (org, inv) = (&self.org[axis], &self.inv[axis]);
+        let (org, inv, tol) = (&self.org[axis], &self.inv[axis], &self.tol[axis]);
         // The crossing of each lane, widened by its tolerance; the same
         // operations as the single-ray `Prepared::step`.
         let mut hi = [0.0f32; N];
         let mut lo = [0.0f32; N];
         for i in 0..N {
             let tp = (split - org[i]) * inv[i];
-            hi[i] = tp + self.tol[i];
-            lo[i] = tp - self.tol[i];
+            hi[i] = tp + tol[i];
+            lo[i] = tp - tol[i];
         }
         let enter_near = mask_where(|i| cur.t0[i] <= hi[i]);
         let enter_far = mask_where(|i| lo[i] <= cur.t1[i]);
@@ -914,7 +921,7 @@ impl Packet {
             (right, left)
         };
         let tp = (n.split_pos() - self.org[axis][i]) * self.inv[axis][i];
-        let tol = self.tol[i];
+        let tol = self.tol[axis][i];
         let (enter_near, enter_far) = (*t0 <= tp + tol, tp - tol <= *t1);
         match (enter_near, enter_far) {
             (true, true) => {

@@ -4,7 +4,10 @@
 //! - the ray's parametric interval in each cell is widened by a tolerance
 //!   `tol`, a small fraction of the ray's extent through the scene box (and
 //!   at least `2^-80`), so a float rounding in a plane crossing never drops
-//!   the cell that holds the nearest hit;
+//!   the cell that holds the nearest hit; and every plane is taken to be a
+//!   little thick (`TOL_POS`, relative to the coordinates' size), for the
+//!   triangle test's own rounding off its triangle, which in `t` grows as
+//!   the ray turns parallel to the plane;
 //! - a ray whose direction component on the split axis is 0 or -0 visits
 //!   only the side of its origin, and both sides when the origin lies on the
 //!   plane (no `0 * inf = NaN` interval is ever used);
@@ -24,7 +27,7 @@ use glam::Vec3;
 
 use super::node::Node;
 use super::NodeTree;
-use crate::geometry::{CanonicalRay, Hit, Ray};
+use crate::geometry::{Aabb, CanonicalRay, Hit, Ray};
 
 /// The deepest tree that traversal supports (the fixed stack size).
 pub const MAX_DEPTH: usize = 64;
@@ -45,6 +48,44 @@ pub(super) fn crossing_tolerance(t0: f32, t1: f32) -> f32 {
     (TOL_REL * t0.abs().max(t1.abs())).max(TOL_ABS)
 }
 
+/// Position slack of cells, relative to the size of the coordinates
+/// (`2^-16`, 256 units in the last place of `f32`).
+///
+/// The triangle test works on the triangle's corners less the ray's origin,
+/// sheared: coordinates rounded at the scale `M` of the larger of the two,
+/// so a hit it reports may lie a few `u M` (`u = 2^-24`) off the triangle
+/// and so off every cell that holds it. Along the ray that is `u M / |d|`
+/// in `t` on an axis whose direction component is `d`: unbounded as the ray
+/// turns parallel to the plane, whatever the ray's extent through the box.
+/// So every plane (the root box's faces and the splits) is taken to be
+/// `slack = 2^-16 M` thick, `M` the largest coordinate magnitude of the
+/// ray's origin and the tree's box. Found by the `prims` fuzzer: a ray
+/// starting in the plane of a flat box at `x = -5.45e23`, almost parallel
+/// to it, hit a triangle there at `t = 1e-16` (4 units off the plane in
+/// `x`, where the spacing of floats is `7e16`), and the tree missed it.
+const TOL_POS: f32 = 1.0 / 65_536.0;
+
+/// The position slack of planes for a ray from `origin` through a tree of
+/// box `bounds` (see [`TOL_POS`]; shared with the packet kernel).
+#[inline(always)]
+pub(super) fn position_slack(bounds: &Aabb, origin: Vec3) -> f32 {
+    TOL_POS
+        * bounds
+            .min
+            .abs()
+            .max(bounds.max.abs())
+            .max(origin.abs())
+            .max_element()
+}
+
+/// The tolerance of a plane crossing on an axis whose inverse direction
+/// component is `inv`: the crossing tolerance, or the slack in `t` if more
+/// (kept finite, so that `tp - tol` is never `inf - inf`).
+#[inline(always)]
+pub(super) fn axis_tolerance(tol: f32, slack: f32, inv: f32) -> f32 {
+    (slack * inv.abs()).max(tol).min(f32::MAX)
+}
+
 #[derive(Clone, Copy, Default)]
 struct Entry {
     node: u32,
@@ -52,15 +93,16 @@ struct Entry {
     t1: f32,
 }
 
-/// A ray prepared for traversal: inverse direction, the root interval and
-/// the crossing tolerance.
+/// A ray prepared for traversal: inverse direction, the root interval, the
+/// crossing tolerance of each axis and the planes' position slack.
 struct Prepared {
     origin: Vec3,
     dir: Vec3,
     inv: Vec3,
     t0: f32,
     t1: f32,
-    tol: f32,
+    tol: Vec3,
+    slack: f32,
 }
 
 impl NodeTree {
@@ -69,10 +111,19 @@ impl NodeTree {
         if self.prim_count == 0 || !ray.is_traceable() {
             return None;
         }
+        if self.bounds.is_empty() {
+            return None;
+        }
         let inv = ray.dir.recip();
-        let (t0, t1) = self.bounds.ray_slabs(ray.origin, inv)?;
+        let slack = position_slack(&self.bounds, ray.origin);
+        let padded = Aabb::new(
+            self.bounds.min - Vec3::splat(slack),
+            self.bounds.max + Vec3::splat(slack),
+        );
+        let (t0, t1) = padded.ray_slabs(ray.origin, inv)?;
         let tol = crossing_tolerance(t0, t1);
         let (t0, t1) = ((t0 - tol).max(ray.t_min), (t1 + tol).min(ray.t_max));
+        let axis = |a: usize| axis_tolerance(tol, slack, inv[a]);
         // (NaN in either fails both comparisons and misses too.)
         if t0 > t1 || t0.is_nan() || t1.is_nan() {
             return None;
@@ -83,7 +134,8 @@ impl NodeTree {
             inv,
             t0,
             t1,
-            tol,
+            tol: Vec3::new(axis(0), axis(1), axis(2)),
+            slack,
         })
     }
 
@@ -207,13 +259,14 @@ impl Prepared {
         let (o, d) = (self.origin[axis], self.dir[axis]);
         let whole = |node| Entry { node, t0, t1 };
         if d == 0.0 {
-            // Parallel to the plane: the origin's side, or both when on it.
-            return if o < split {
+            // Parallel to the plane: the origin's side, or both when within
+            // the plane's slack of it.
+            return if o < split - self.slack {
                 Step {
                     near: whole(left),
                     far: None,
                 }
-            } else if o > split {
+            } else if o > split + self.slack {
                 Step {
                     near: whole(right),
                     far: None,
@@ -232,18 +285,19 @@ impl Prepared {
         } else {
             (right, left)
         };
-        let visit_near = t0 <= tp + self.tol;
-        let visit_far = tp - self.tol <= t1;
+        let tol = self.tol[axis];
+        let visit_near = t0 <= tp + tol;
+        let visit_far = tp - tol <= t1;
         match (visit_near, visit_far) {
             (true, true) => Step {
                 near: Entry {
                     node: near,
                     t0,
-                    t1: t1.min(tp + self.tol),
+                    t1: t1.min(tp + tol),
                 },
                 far: Some(Entry {
                     node: far,
-                    t0: t0.max(tp - self.tol),
+                    t0: t0.max(tp - tol),
                     t1,
                 }),
             },
@@ -251,14 +305,14 @@ impl Prepared {
                 near: Entry {
                     node: near,
                     t0,
-                    t1: t1.min(tp + self.tol),
+                    t1: t1.min(tp + tol),
                 },
                 far: None,
             },
             (false, true) => Step {
                 near: Entry {
                     node: far,
-                    t0: t0.max(tp - self.tol),
+                    t0: t0.max(tp - tol),
                     t1,
                 },
                 far: None,
