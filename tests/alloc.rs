@@ -215,6 +215,32 @@ fn built_in_scene(instanced: bool, threads: usize) -> Result<(), String> {
     settled(&what, &counts)
 }
 
+/// A valid config at the far end of its knobs (4 workers, 45 regions a
+/// worker, 64,520 clustering bins a worker, spawn depth 15) over a small
+/// mesh: its memory stays in proportion to the mesh. (It asked for about
+/// 1 GB of spawn slots before the slots were sized by the input.)
+fn extreme_config_stays_small() -> Result<(), String> {
+    let mesh = generate::random_soup(256, 9);
+    let mut config = BuildConfig::default().with_threads(4);
+    config.cluster_bins_per_thread = 64_520;
+    config.cluster_factor = 45;
+    config.spawn_depth = 15;
+    config.serial_threshold = 0;
+    GLOBAL.reset_peak();
+    let base = GLOBAL.live_bytes();
+    let tree = Builder::new(config).build(&mesh).unwrap();
+    tree.validate(&mesh).unwrap();
+    let peak = GLOBAL.peak_bytes() - base;
+    println!(
+        "extreme config over 256 triangles: peak {:.1} MiB",
+        peak as f64 / (1 << 20) as f64
+    );
+    if peak > 64 << 20 {
+        return Err(format!("extreme config: {peak} bytes for 256 triangles"));
+    }
+    Ok(())
+}
+
 /// Print a moving input's allocations frame by frame; fails when a frame
 /// after the warm-up allocated.
 fn settled(what: &str, counts: &[usize]) -> Result<(), String> {
@@ -256,6 +282,7 @@ fn main() {
 
     let mut failures = Vec::new();
     failures.extend(same_mesh_every_frame().err());
+    failures.extend(extreme_config_stays_small().err());
     for threads in [1, 2] {
         failures.extend(interleaved_buffer(threads).err());
         for instanced in [false, true] {

@@ -214,6 +214,7 @@ impl ParallelState {
         config: &BuildConfig,
         threads: usize,
         regions: usize,
+        n: usize,
     ) -> Result<(), Error> {
         if self.workers.len() < threads {
             let chunks = &self.chunks;
@@ -223,7 +224,7 @@ impl ParallelState {
         // Done after every frame that ends well: nothing to do here unless
         // the last one failed.
         self.recycle(config)?;
-        let per_region = 1usize << (config.spawn_depth + 1);
+        let per_region = 1usize << (spawn_levels(config, n, regions) + 1);
         let slots = regions * per_region;
         let offers = self.offers.get_mut();
         if offers.slots.len() < slots {
@@ -293,6 +294,23 @@ impl ParallelState {
     }
 }
 
+/// How many levels of a region's subtree may offer children to the task
+/// pool: `spawn_depth`, but no more than keep the spawn slots (a heap of
+/// that depth for each of `regions` regions) within `8 max(n, 1024)`, in
+/// proportion to the input. A config of 180 regions and spawn depth 15
+/// over 256 triangles asked for 12 million slots and 5 GB with the
+/// workers' task lists (found by the `build_tree` fuzzer). Which worker
+/// builds a subtree never changes the tree, so neither does this; the
+/// default config over a large mesh keeps its spawn depth.
+fn spawn_levels(config: &BuildConfig, n: usize, regions: usize) -> usize {
+    let budget = 8 * n.max(1024);
+    let mut levels = config.spawn_depth;
+    while levels > 0 && regions.saturating_mul(1 << (levels + 1)) > budget {
+        levels -= 1;
+    }
+    levels
+}
+
 /// Fill `boxes` from `bounds(i)` for `n` primitives in parallel, workers
 /// taking chunks in turn; returns the scene box.
 pub(crate) fn parallel_bounds(
@@ -354,7 +372,7 @@ pub(crate) fn build_parallel(
     let axis = scene.longest_axis();
 
     // Cluster: per-worker min-max bins along the longest axis, summed.
-    state.prepare(config, threads, wanted_regions)?;
+    state.prepare(config, threads, wanted_regions, n)?;
     for w in &mut state.workers {
         let b = &mut w.get_mut().bins;
         b.clear();
@@ -410,8 +428,9 @@ pub(crate) fn build_parallel(
     let next_region = AtomicU32::new(0);
     let next_id = AtomicU32::new(regions as u32);
     let error = Mutex::new(None::<Error>);
-    let per_region = 1usize << (config.spawn_depth + 1);
-    let heap_limit = 1u32 << (config.spawn_depth + 1);
+    let levels = spawn_levels(config, n, wanted_regions);
+    let per_region = 1usize << (levels + 1);
+    let heap_limit = 1u32 << (levels + 1);
     let clusters = &state.clusters;
     let offers = &state.offers;
     let region_depth = &state.region_depth;
