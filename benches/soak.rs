@@ -36,7 +36,8 @@ fn main() {
         util::nproc()
     );
     let mut failures = Vec::new();
-    let mut scenes: Vec<(&str, Box<dyn Fn() -> DynamicScene>)> = vec![(
+    type Make = Box<dyn Fn() -> DynamicScene>;
+    let mut scenes: Vec<(&str, Make)> = vec![(
         "built-in scene",
         Box::new(|| demo::default_scene().unwrap()),
     )];

@@ -820,8 +820,10 @@ fn read_boxed_triangle(input: &mut Input) -> BoxedTriangle {
             triangle: None,
         };
     }
-    // Corners at fractions of the box, by weights that cannot overflow.
-    let at = |f: Vec3| bounds.min * (Vec3::ONE - f) + bounds.max * f;
+    // Corners at fractions of the box, by weights that cannot overflow,
+    // clamped into it (denormal products round out of it).
+    let at =
+        |f: Vec3| (bounds.min * (Vec3::ONE - f) + bounds.max * f).clamp(bounds.min, bounds.max);
     let triangle = if tag & 4 == 0 {
         // From corner to corner: the triangle's box is the box.
         [
