@@ -1000,8 +1000,9 @@ fn read_transform(input: &mut Input) -> kdray::glam::Affine3A {
 }
 
 /// True for a transform the structure must accept: finite, with a linear
-/// part far from singular (so its inverse and condition number are finite)
-/// and a translation far from overflow (so the world boxes are finite).
+/// part far from singular and well conditioned (so its inverse is close to
+/// the true one) and a translation far from overflow (so the world boxes
+/// are finite).
 fn plainly_invertible(a: &kdray::glam::Affine3A) -> bool {
     let det = a.matrix3.determinant().abs();
     let size = a
@@ -1009,9 +1010,16 @@ fn plainly_invertible(a: &kdray::glam::Affine3A) -> bool {
         .to_cols_array()
         .iter()
         .fold(0f32, |m, x| m.max(x.abs()));
+    // The condition number `‖L‖∞ ‖L⁻¹‖∞`, in f64, well under
+    // `kdray::scene::instance::MAX_CONDITION`.
+    let l = a.matrix3.as_dmat3();
+    let norm =
+        |m: kdray::glam::DMat3| (m.x_axis.abs() + m.y_axis.abs() + m.z_axis.abs()).max_element();
+    let condition = norm(l) * norm(l.inverse());
     a.is_finite()
         && (1e-6..=1e6).contains(&det)
         && size <= 1e3
+        && condition <= 1e5
         && a.translation.abs().max_element() <= 1e30
 }
 

@@ -98,6 +98,22 @@ pub const PAD_MAGNITUDE: f32 = 1.0 / 131_072.0;
 /// a crowd 1000 units wide).
 pub const PAD_REACH: f32 = 1.0 / 65_536.0;
 
+/// The largest condition number `‖L‖∞ ‖L⁻¹‖∞` of a transform's linear part
+/// that instances accept (`2^20`).
+///
+/// The rounding margin of the world boxes ([`PAD_MAGNITUDE`]) is a
+/// first-order bound, scaled by the condition number: it holds while the
+/// inverse computed in `f32` is close to the true one, that is while the
+/// condition number times the unit roundoff (`2^-24`) is small; at `2^20`
+/// it is `1/16`. Past that the computed inverse, and so the ray carried
+/// into object space, can be off by more than its own size, and no margin
+/// keeps the answers exact: such a transform is refused. (Found by the
+/// `instances` fuzzer: a matrix of condition number about `1e21` sent the
+/// object-space ray through a triangle whose world place the ray never
+/// came near.) A rotation has 1 to 3, a scale by `(a, b, c)` has
+/// `max / min` of them.
+pub const MAX_CONDITION: f32 = 1_048_576.0;
+
 /// One placed copy of an object: which object, its transform and the
 /// transform's inverse, and where its triangles start in the global
 /// numbering.
@@ -171,7 +187,9 @@ impl Instances {
     /// Fails with [`Error::Geometry`] when the two slices differ in length,
     /// an instance names an object that does not exist, the instances hold
     /// more than [`MAX_TRIANGLES`] triangles in all, or a transform is not
-    /// finite and invertible; and with the builder's errors.
+    /// finite and invertible (with a condition number of at most
+    /// [`MAX_CONDITION`]) or takes its object's box out of the finite
+    /// numbers; and with the builder's errors.
     pub fn new<T: Transform>(
         builder: Builder,
         objects: Vec<KdTree>,
@@ -229,7 +247,8 @@ impl Instances {
     /// top-level tree and nothing else, reusing every buffer, so after the
     /// first frame it makes no heap allocation. Fails with
     /// [`Error::Geometry`], leaving the structure as it was, when the count
-    /// differs or a transform is not finite and invertible.
+    /// differs or a transform is not finite and invertible (with a condition
+    /// number of at most [`MAX_CONDITION`]).
     pub fn update<T: Transform>(&mut self, transforms: &[T]) -> Result<(), Error> {
         // Check every transform, and that every world box with its margin
         // stays finite, before changing anything.
@@ -444,7 +463,8 @@ pub(crate) fn check_transforms<T: Transform>(transforms: &[T], count: usize) -> 
         .position(|a| inverse_linear(&a.to_affine()).is_none())
     {
         Some(i) => Err(Error::Geometry(format!(
-            "instance {i}: the transform {:?} is not finite and invertible",
+            "instance {i}: the transform {:?} is not finite and invertible with a \
+             condition number of at most {MAX_CONDITION}",
             transforms[i].to_affine()
         ))),
         None => Ok(()),
@@ -452,7 +472,8 @@ pub(crate) fn check_transforms<T: Transform>(transforms: &[T], count: usize) -> 
 }
 
 /// The inverse of `a`'s linear part and its condition number
-/// `‖L‖∞ ‖L⁻¹‖∞`, or `None` when `a` is not finite or not invertible.
+/// `‖L‖∞ ‖L⁻¹‖∞`, or `None` when `a` is not finite, not invertible, or
+/// conditioned worse than [`MAX_CONDITION`].
 pub(crate) fn inverse_linear(a: &Affine3A) -> Option<(Mat3A, f32)> {
     let l = a.matrix3;
     if !(l.is_finite() && a.translation.is_finite()) || l.determinant() == 0.0 {
@@ -460,7 +481,7 @@ pub(crate) fn inverse_linear(a: &Affine3A) -> Option<(Mat3A, f32)> {
     }
     let inv = l.inverse();
     let condition = norm_inf(&l) * norm_inf(&inv);
-    (inv.is_finite() && condition.is_finite()).then_some((inv, condition.max(1.0)))
+    (inv.is_finite() && condition <= MAX_CONDITION).then_some((inv, condition.max(1.0)))
 }
 
 /// The largest row sum of absolute values.
@@ -555,6 +576,20 @@ mod tests {
         assert!(s.update(&t[..1]).is_err());
         assert_eq!(before, (s.instances().to_vec(), s.world_boxes().to_vec()));
         s.validate().unwrap();
+    }
+
+    #[test]
+    fn ill_conditioned_transforms_are_refused() {
+        // Condition number 1e5: accepted, and exact.
+        let flat = Affine3A::from_scale(Vec3::new(1000.0, 1.0, 0.01));
+        let s = Instances::new(builder(), two_objects(), &[0], &[flat]).unwrap();
+        let ray = Ray::new(Vec3::new(500.0, 0.5, 1.0), -Vec3::Z);
+        assert_eq!(s.intersect(&ray), s.brute_force_intersect(&ray));
+        assert!(s.intersect(&ray).is_some());
+        // 1e8, past MAX_CONDITION: refused by name.
+        let worse = Affine3A::from_scale(Vec3::new(1e4, 1.0, 1e-4));
+        let e = Instances::new(builder(), two_objects(), &[0], &[worse]).unwrap_err();
+        assert!(e.to_string().contains("condition number"), "{e}");
     }
 
     #[test]

@@ -273,7 +273,8 @@ impl Scene {
     /// Fails with [`Error::Geometry`] when the scene already has instances,
     /// the material does not exist, the normals or texture coordinates do
     /// not match the object, the copies hold more than [`MAX_TRIANGLES`]
-    /// triangles with the mesh, or a transform is not finite and invertible.
+    /// triangles with the mesh, or a transform is not finite and invertible
+    /// (see [`MAX_CONDITION`](super::instance::MAX_CONDITION)).
     pub fn with_instances<T: Transform>(
         mut self,
         object: InstancedObject,
@@ -338,7 +339,8 @@ impl Scene {
     /// New transforms for the copies of [`Scene::with_instances`] (one
     /// frame): `O(copies)`, no allocation. Fails with [`Error::Geometry`],
     /// changing nothing, when the scene has no instances, the count
-    /// differs, or a transform is not finite and invertible.
+    /// differs, or a transform is not finite and invertible (see
+    /// [`MAX_CONDITION`](super::instance::MAX_CONDITION)).
     pub fn set_instance_transforms<T: Transform>(&mut self, transforms: &[T]) -> Result<(), Error> {
         match &mut self.instanced {
             Some(shading) => shading.place(transforms),
