@@ -12,9 +12,11 @@ use std::time::Duration;
 pub const INTENTIONAL: &str = "intentional test panic";
 
 /// Runs `body` on its own thread and fails the test if it does not finish
-/// within `limit` (a hang: a lost wake-up or a deadlock). A panic in `body`
-/// is re-raised here.
+/// within `limit` (a hang: a lost wake-up or a deadlock; under Miri, which
+/// interprets every step, 30 times `limit`). A panic in `body` is
+/// re-raised here.
 pub fn within<R: Send + 'static>(limit: Duration, body: impl FnOnce() -> R + Send + 'static) -> R {
+    let limit = if cfg!(miri) { limit * 30 } else { limit };
     let (done, finished) = mpsc::channel();
     let handle = std::thread::Builder::new()
         .name("test-body".into())
