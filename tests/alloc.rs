@@ -189,7 +189,10 @@ fn interleaved_buffer(threads: usize) -> Result<(), String> {
 /// Frames of the built-in scene, flattened and with its crowd instanced:
 /// each frame's update ([`DynamicScene::set_time_on`]: moving vertices and
 /// normals on the pool, the crowd's transforms) and rebuild allocate
-/// nothing after the warm-up.
+/// nothing once the animation has been played through once. (The first
+/// pass is the warm-up: on one worker the builder's memory may grow once
+/// more late in it, at the frame whose tree needs most, as the twisting
+/// bunny's does below; the update itself allocates nothing from frame 1.)
 fn built_in_scene(instanced: bool, threads: usize) -> Result<(), String> {
     let what = format!(
         "built-in scene{}, {threads} workers",
@@ -203,16 +206,36 @@ fn built_in_scene(instanced: bool, threads: usize) -> Result<(), String> {
         demo::default_scene()
     }
     .unwrap();
-    let frames = common::campaign(12, 40);
-    let mut counts = Vec::with_capacity(frames);
-    for f in 0..frames {
-        let time = frame_time(f, frames);
-        counts.push(GLOBAL.allocations_during(|| {
-            scene.set_time_on(&pool, time).unwrap();
-            scene.rebuild(&builder).unwrap();
-        }));
+    let frames = common::campaign(8, 20);
+    let mut updates = Vec::with_capacity(2 * frames);
+    let mut counts = Vec::with_capacity(2 * frames);
+    for pass in 0..2 {
+        for f in 0..frames {
+            let time = frame_time(f, frames);
+            updates.push(GLOBAL.allocations_during(|| scene.set_time_on(&pool, time).unwrap()));
+            counts.push(GLOBAL.allocations_during(|| scene.rebuild(&builder).unwrap()));
+            if pass == 1 && (counts[frames + f] > 0 || updates[frames + f] > 0) {
+                return Err(format!(
+                    "{what}: frame {f} of the second pass allocated {} times in its update \
+                     and {} in its rebuild",
+                    updates[frames + f],
+                    counts[frames + f]
+                ));
+            }
+        }
     }
-    settled(&what, &counts)
+    println!(
+        "{what}: heap allocations of the update in frames 1..{} {:?}; of the rebuild in the \
+         first pass {:?}, the second {:?}",
+        2 * frames,
+        &updates[1..],
+        &counts[..frames],
+        &counts[frames..]
+    );
+    match updates[1..].iter().position(|&n| n > 0) {
+        Some(k) => Err(format!("{what}: the update of frame {} allocated", k + 1)),
+        None => Ok(()),
+    }
 }
 
 /// A valid config at the far end of its knobs (4 workers, 45 regions a
