@@ -35,7 +35,6 @@ fn main() {
         run.threads,
         util::nproc()
     );
-    let mut failures = Vec::new();
     type Make = Box<dyn Fn() -> DynamicScene>;
     let mut scenes: Vec<(&str, Make)> = vec![(
         "built-in scene",
@@ -55,20 +54,9 @@ fn main() {
         )),
         Err(e) => eprintln!("skipping the bunny: {e}"),
     }
-    for (name, make) in &scenes {
-        let report = soak::soak(make(), &run, &HEAP);
-        println!("{}", report.line(name));
-        failures.extend(
-            report
-                .failures()
-                .into_iter()
-                .map(|f| format!("{name}: {f}")),
-        );
-    }
-    if !failures.is_empty() {
-        for f in &failures {
-            eprintln!("FAILED: {f}");
-        }
-        std::process::exit(1);
-    }
+    soak::soak_all(
+        scenes.iter().map(|(name, make)| (*name, make())),
+        &run,
+        &HEAP,
+    );
 }

@@ -158,3 +158,33 @@ fn check(scene: &DynamicScene, soak: &Soak, f: usize, report: &mut SoakReport) {
         }
     }
 }
+
+/// Soak every scene in turn (each made when its turn comes), printing each
+/// report's line; when any failed, print the failures and exit with status
+/// 1 once all have run. Returns the reports.
+pub fn soak_all<'a>(
+    scenes: impl IntoIterator<Item = (&'a str, DynamicScene)>,
+    run: &Soak,
+    heap: &CountingAllocator,
+) -> Vec<SoakReport> {
+    let mut failures = Vec::new();
+    let mut reports = Vec::new();
+    for (name, scene) in scenes {
+        let report = soak(scene, run, heap);
+        println!("{}", report.line(name));
+        failures.extend(
+            report
+                .failures()
+                .into_iter()
+                .map(|f| format!("{name}: {f}")),
+        );
+        reports.push(report);
+    }
+    if !failures.is_empty() {
+        for f in &failures {
+            eprintln!("FAILED: {f}");
+        }
+        std::process::exit(1);
+    }
+    reports
+}
