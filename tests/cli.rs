@@ -375,6 +375,9 @@ fn bench_quick_on_a_tiny_mesh() {
             "| builder | build_exact | ",
             "Pareto front: ",
             "0 / 1,024 |",
+            "### tiny: thread scaling, measured and predicted (320 triangles)",
+            "| threads | regions | tasks | profile ms (1 worker) | predicted ms | measured ms |",
+            "| 64 | 1 | 1 |",
         ],
     );
     // The exact tree is the Pareto point of best quality.
@@ -418,9 +421,61 @@ fn bench_quick_on_a_tiny_mesh() {
 
     let plot = std::fs::read_to_string(&svg).unwrap();
     assert!(
-        plot.starts_with("<svg") && plot.contains("Pareto front"),
+        plot.starts_with("<svg") && plot.contains("Pareto front") && plot.contains("Build scaling"),
         "{plot:.200}"
     );
+}
+
+/// `kdray bench --scaling --phases` on a mesh big enough for the parallel
+/// builder: the phase table at 1 and 2 threads, the profiles' phases, and
+/// the prediction at every worker count, the measured ones beside it.
+#[test]
+fn bench_scaling_predicts_to_64_workers() {
+    let dir = scratch("bench-scaling");
+    let model = write_obj(&dir, "ball.obj", &kdray::generate::icosphere(5));
+    let svg = dir.join("scaling.svg");
+    let mut list = args(&["bench", "--quick", "--scaling", "--phases", "--no-builtin"]);
+    list.push(model.as_os_str());
+    list.extend(args(&["--threads", "1,2", "--bandwidth", "50", "--plot"]));
+    list.push(svg.as_os_str());
+    let text = succeeded(&kdray(&list));
+    assert_contains_all(
+        &text,
+        &[
+            "### ball: phases of the median build",
+            "| threads | total ms | serial ms | data-parallel ms | tasks ms | tasks |",
+            "- 2 threads: triangles ",
+            "subtrees ",
+            "- profile planned for 64 workers, on one: ",
+            "### ball: thread scaling, measured and predicted (20,480 triangles)",
+            "50 GB/s stated socket",
+        ],
+    );
+    assert!(
+        !text.contains("## ball: 20,480 triangles"),
+        "--scaling skips the figures"
+    );
+    let rows: Vec<&str> = text
+        .lines()
+        .skip_while(|l| !l.starts_with("### ball: thread scaling"))
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| threads"))
+        .collect();
+    let counts: Vec<&str> = rows
+        .iter()
+        .map(|l| l.split('|').nth(1).unwrap().trim())
+        .collect();
+    assert_eq!(counts, ["1", "2", "4", "8", "16", "32", "64"], "{text}");
+    for row in &rows {
+        let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+        let measured = cells[6] != "-";
+        assert_eq!(measured, cells[1] == "1" || cells[1] == "2", "{row}");
+        let regions: usize = cells[2].parse().unwrap();
+        assert_eq!(regions, cells[1].parse::<usize>().unwrap(), "{row}");
+        let predicted: f64 = cells[5].parse().unwrap();
+        assert!(predicted > 0.0, "{row}");
+    }
+    let plot = std::fs::read_to_string(&svg).unwrap();
+    assert!(plot.contains("Build scaling"), "{plot:.200}");
 }
 
 #[test]
@@ -448,6 +503,13 @@ fn bench_flags_are_checked() {
     let mut list = args(&["bench", "--quick", "--no-builtin"]);
     list.push(missing.as_os_str());
     assert_fails_cleanly(&kdray(&list), "absent.obj");
+    // A bandwidth that is not one.
+    for bw in ["0", "-3", "nan", "inf"] {
+        let flag = format!("--bandwidth={bw}");
+        let out = kdray(&args(&["bench", "--quick", &flag]));
+        assert_eq!(out.status.code(), Some(2), "--bandwidth {bw}");
+        assert!(stderr(&out).contains("--bandwidth"), "{}", stderr(&out));
+    }
     // A CSV file that cannot be written.
     let csv = dir.join("no-such-dir").join("out.csv");
     let mut list = args(&["bench", "--quick", "--csv"]);

@@ -17,6 +17,8 @@ mod config;
 mod memory;
 mod parallel;
 mod prims;
+mod report;
+pub mod schedule;
 mod small;
 mod split;
 mod subtree;
@@ -25,6 +27,7 @@ mod wald_havran;
 
 pub use crate::geometry::CostModel;
 pub use config::{BuildConfig, MAX_BINS};
+pub use report::{BuildReport, Offer, Phase, PhaseKind, TaskTime, BIG_NODE};
 pub use wald_havran::build_exact;
 
 use std::sync::Arc;
@@ -37,6 +40,7 @@ use crate::kdtree::{KdTree, NodeTree};
 use crate::Error;
 use memory::{reserve_in_tree, Charged, MemoryMeter};
 use prims::PrimBoxes;
+use report::{lap, Clock};
 use split::Params;
 use subtree::{NoSpawn, SharedChunks, Subtree, Workspace, LEFT};
 
@@ -54,6 +58,9 @@ use subtree::{NoSpawn, SharedChunks, Subtree, Workspace, LEFT};
 pub struct Builder {
     config: BuildConfig,
     state: Mutex<State>,
+    /// A schedule profiler's planned thread count (see
+    /// [`Builder::schedule_profiler`]).
+    profile_for: Option<usize>,
 }
 
 /// Memory kept from one build to the next.
@@ -96,7 +103,38 @@ impl Builder {
         Builder {
             config,
             state: Mutex::new(State::default()),
+            profile_for: None,
         }
+    }
+
+    /// A builder that times the tasks of a build for `threads` workers on
+    /// one: the clustering is planned for `threads` workers (`threads *
+    /// cluster_factor` regions, `cluster_bins_per_thread * threads` bins),
+    /// but one worker runs every task, and the task pool holds every task
+    /// the frame can make, so every offered child is taken and timed as a
+    /// task of its own. Its [`Builder::rebuild_reported`] gives the task
+    /// list a [`schedule`] simulation replays on any number of workers with
+    /// the config's real task-pool capacity. The tree is the one a
+    /// `threads`-worker build makes.
+    ///
+    /// # Errors
+    ///
+    /// [`Error::Config`] if `threads` is 0 or more than
+    /// [`MAX_THREADS`](crate::runtime::MAX_THREADS); the pool's errors.
+    pub fn schedule_profiler(config: BuildConfig, threads: usize) -> Result<Builder, Error> {
+        if !(1..=kdray_runtime::MAX_THREADS).contains(&threads) {
+            return Err(Error::Config {
+                field: "threads",
+                message: format!(
+                    "a schedule profile plans for 1 to {} workers, not {threads}",
+                    kdray_runtime::MAX_THREADS
+                ),
+            });
+        }
+        let pool = Arc::new(WorkerPool::new(1)?);
+        let mut builder = Builder::with_pool(config, pool);
+        builder.profile_for = Some(threads);
+        Ok(builder)
     }
 
     /// A builder that runs on `pool` (its thread count wins over
@@ -141,6 +179,7 @@ impl Builder {
                 pool: Some(pool),
                 ..State::default()
             }),
+            profile_for: None,
         }
     }
 
@@ -196,7 +235,7 @@ impl Builder {
         let mut state = self.state.lock();
         let state = &mut *state;
         let bounds = |i: usize| prims.bounds(i);
-        self.build_locked(state, n, &bounds, tree)
+        self.build_locked(state, n, &bounds, tree, None)
     }
 
     /// Build a tree over the triangles of `mesh`.
@@ -211,26 +250,73 @@ impl Builder {
     /// heap allocation, and for a mesh that moves none after its first few
     /// frames (see [`Builder`]).
     pub fn rebuild(&self, mesh: &Mesh, tree: &mut KdTree) -> Result<(), Error> {
+        self.rebuild_clocked(mesh, tree, None)
+    }
+
+    /// [`Builder::rebuild`], timed: the wall time of each phase, and each
+    /// subtree task's worker, start, end, work and offers (see
+    /// [`BuildReport`]). The tree is the same as `rebuild`'s; the cost is a
+    /// clock read at each phase, task and offered child, and the report's
+    /// own memory.
+    ///
+    /// ```
+    /// use kdray::build::{Builder, BuildConfig, PhaseKind};
+    /// let mesh = kdray::generate::icosphere(6); // 81,920 triangles
+    /// let builder = Builder::new(BuildConfig::default().with_threads(2));
+    /// let mut tree = kdray::KdTree::empty();
+    /// let report = builder.rebuild_reported(&mesh, &mut tree)?;
+    /// assert_eq!((report.threads, report.regions), (2, 2));
+    /// assert!(report.tasks.len() >= 2);
+    /// assert!(report.time_of(PhaseKind::Tasks) <= report.total);
+    /// # Ok::<(), kdray::Error>(())
+    /// ```
+    pub fn rebuild_reported(&self, mesh: &Mesh, tree: &mut KdTree) -> Result<BuildReport, Error> {
+        let mut clock = Clock::start();
+        self.rebuild_clocked(mesh, tree, Some(&mut clock))?;
+        let mut report = clock.finish();
+        report.prims = mesh.len();
+        report.tree_nodes = tree.topo.nodes.len();
+        report.tree_refs = tree.topo.prim_indices.len();
+        Ok(report)
+    }
+
+    fn rebuild_clocked(
+        &self,
+        mesh: &Mesh,
+        tree: &mut KdTree,
+        mut clock: Option<&mut Clock>,
+    ) -> Result<(), Error> {
         self.config.validate()?;
         let mut state = self.state.lock();
         let state = &mut *state;
         let n = mesh.len();
         match self.parallel_pool(state, n)? {
-            Some(pool) => parallel::parallel_triangles(&pool, mesh, &mut tree.triangles),
+            Some(pool) => {
+                parallel::parallel_triangles(&pool, mesh, &mut tree.triangles);
+                lap(&mut clock, "triangles", report::PhaseKind::DataParallel);
+            }
             None => {
                 tree.triangles.clear();
                 tree.triangles.extend((0..n).map(|i| mesh.triangle(i)));
+                lap(&mut clock, "triangles", report::PhaseKind::Serial);
             }
         }
-        self.build_locked(state, n, &|i| mesh.triangle_bounds(i), &mut tree.topo)
+        self.build_locked(
+            state,
+            n,
+            &|i| mesh.triangle_bounds(i),
+            &mut tree.topo,
+            clock,
+        )
     }
 
     /// The pool to build `n` primitives on, or `None` to build on the
     /// caller alone (one thread, or fewer primitives than the threshold).
     fn parallel_pool(&self, state: &mut State, n: usize) -> Result<Option<Arc<WorkerPool>>, Error> {
         let pool = state.pool(&self.config)?;
+        let threads = |p: &WorkerPool| self.profile_for.unwrap_or(p.threads());
         Ok(pool
-            .filter(|p| p.threads() > 1 && n >= self.config.serial_threshold.max(1))
+            .filter(|p| threads(p) > 1 && n >= self.config.serial_threshold.max(1))
             .cloned())
     }
 
@@ -241,11 +327,12 @@ impl Builder {
         n: usize,
         bounds: &(dyn Fn(usize) -> Aabb + Sync),
         out: &mut NodeTree,
+        clock: Option<&mut Clock>,
     ) -> Result<(), Error> {
         // The input's boxes (24 bytes a primitive) are the first charge.
         let meter = MemoryMeter::new(self.config.memory_budget);
         meter.charge(n.saturating_mul(24))?;
-        let result = self.build_metered(state, n, bounds, &meter, out);
+        let result = self.build_metered(state, n, bounds, &meter, out, clock);
         if result.is_err() {
             // Never leave a half-built tree behind.
             *out = NodeTree::empty();
@@ -260,28 +347,37 @@ impl Builder {
         bounds: &(dyn Fn(usize) -> Aabb + Sync),
         meter: &MemoryMeter,
         out: &mut NodeTree,
+        mut clock: Option<&mut Clock>,
     ) -> Result<(), Error> {
         match self.parallel_pool(state, n)? {
             // Every stage on the workers: bounds, clustering, subtrees, merge.
             Some(pool) => {
                 let scene = parallel::parallel_bounds(&pool, n, bounds, &mut state.boxes);
+                lap(&mut clock, "bounds", report::PhaseKind::DataParallel);
+                let plan = parallel::Plan {
+                    threads: self.profile_for.unwrap_or(pool.threads()),
+                    take_every_offer: self.profile_for.is_some(),
+                };
                 parallel::build_parallel(
                     &pool,
                     &self.config,
+                    plan,
                     &state.boxes,
                     scene,
                     &mut state.parallel,
                     meter,
                     out,
+                    clock,
                 )
             }
             // Small or single-threaded: one worker, no hand-off.
             None => {
                 let scene = state.boxes.fill(n, bounds);
+                lap(&mut clock, "bounds", report::PhaseKind::Serial);
                 let serial = state
                     .serial
                     .get_or_insert_with(|| Box::new(SerialMemory::new()));
-                build_node_tree(&self.config, &state.boxes, scene, serial, meter, out)
+                build_node_tree(&self.config, &state.boxes, scene, serial, meter, out, clock)
             }
         }
     }
@@ -365,8 +461,14 @@ fn build_node_tree(
     memory: &mut SerialMemory,
     meter: &MemoryMeter,
     out: &mut NodeTree,
+    mut clock: Option<&mut Clock>,
 ) -> Result<(), Error> {
     let n = boxes.len();
+    if let Some(c) = &mut clock {
+        let r = &mut c.report;
+        (r.threads, r.planned_threads, r.regions) = (1, 1, 1);
+        r.task_pool_capacity = config.task_pool_capacity;
+    }
     out.nodes.clear();
     out.prim_indices.clear();
     out.bounds = scene;
@@ -400,14 +502,38 @@ fn build_node_tree(
         node_base: 0,
         prim_base: 0,
         memory: Charged::new(meter, ws_bytes)?,
+        visits: 0,
+        big_visits: 0,
     };
+    let task_start = clock.as_ref().map(|c| c.phase_start());
     sub.build(scene, scene, LEFT, root, 0, 1, 1.0)?;
+    let (visits, big_visits) = (sub.visits, sub.big_visits);
     ws.stacks[LEFT].release(root);
+    if let (Some(c), Some(start)) = (&mut clock, task_start) {
+        c.report.tasks.push(report::TaskTime {
+            id: 0,
+            parent: None,
+            region: 0,
+            worker: 0,
+            start: std::time::Duration::ZERO,
+            end: start.elapsed(),
+            refs: live,
+            visits,
+            big_visits,
+            nodes: ws.nodes.len(),
+            leaf_refs: ws.leaf_prims.len(),
+            offers: Vec::new(),
+        });
+        c.lap("build", report::PhaseKind::Tasks);
+    }
     meter.charge(ws.nodes.len() * 8 + ws.leaf_prims.len() * 4)?;
     let [node_room, prim_room] = chunks.room();
     reserve_in_tree(&mut out.nodes, ws.nodes.len(), node_room);
     out.nodes.extend(ws.nodes.iter().copied());
     reserve_in_tree(&mut out.prim_indices, ws.leaf_prims.len(), prim_room);
     out.prim_indices.extend(ws.leaf_prims.iter().copied());
-    memory.recycle(&params)
+    lap(&mut clock, "copy", report::PhaseKind::Serial);
+    memory.recycle(&params)?;
+    lap(&mut clock, "recycle", report::PhaseKind::Serial);
+    Ok(())
 }

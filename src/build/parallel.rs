@@ -14,6 +14,7 @@
 //! whichever worker built what and whether an offer was taken.
 
 use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::Instant;
 
 use kdray_runtime::{TaskContext, TaskPool, WorkerPool};
 use parking_lot::Mutex;
@@ -21,6 +22,7 @@ use parking_lot::Mutex;
 use super::cluster::{bin_slice, choose_planes, Clusters};
 use super::memory::{grow_to, reserve_in_tree, Charged, MemoryMeter};
 use super::prims::{PrimBox, PrimBoxes};
+use super::report::{self, lap, Clock, PhaseKind, TaskTime};
 use super::split::Params;
 use super::subtree::{Child, LinkPoint, SharedChunks, Spawn, Subtree, Workspace, LEFT};
 use super::BuildConfig;
@@ -58,6 +60,8 @@ struct Offer {
     dup: f32,
     start: usize,
     len: usize,
+    /// The offering task's id.
+    parent: u32,
 }
 
 /// The children offered in one frame. Their index lists are copies (the
@@ -104,6 +108,8 @@ struct WorkerState {
     blocks: Vec<Block>,
     links: Vec<Link>,
     bins: Vec<u32>,
+    /// The tasks it ran, when the build is recorded.
+    records: Vec<TaskTime>,
 }
 
 impl WorkerState {
@@ -113,6 +119,7 @@ impl WorkerState {
             blocks: Vec::new(),
             links: Vec::new(),
             bins: Vec::new(),
+            records: Vec::new(),
         }
     }
 }
@@ -158,6 +165,10 @@ struct TaskSpawner<'a> {
     slot_base: usize,
     /// Offers stop below this heap position (the subtree's top levels).
     heap_limit: u32,
+    /// The id of the task this subtree is.
+    task_id: u32,
+    /// When the build is recorded: the task's offers and its start.
+    log: Option<(&'a mut Vec<report::Offer>, Instant)>,
 }
 
 impl Spawn for TaskSpawner<'_> {
@@ -180,7 +191,15 @@ impl Spawn for TaskSpawner<'_> {
         // that takes it waits on: an offer the full pool refuses copies
         // nothing.
         let mut offers = self.offers.lock();
-        if self.ctx.try_push(task).is_err() {
+        let taken = self.ctx.try_push(task).is_ok();
+        if let Some((log, start)) = &mut self.log {
+            log.push(report::Offer {
+                at: start.elapsed(),
+                child: id,
+                taken,
+            });
+        }
+        if !taken {
             return false;
         }
         let Offers { prims, slots } = &mut *offers;
@@ -194,6 +213,7 @@ impl Spawn for TaskSpawner<'_> {
             dup: child.dup,
             start,
             len: child.prims.len(),
+            parent: self.task_id,
         };
         drop(offers);
         self.links.push(Link {
@@ -215,6 +235,7 @@ impl ParallelState {
         threads: usize,
         regions: usize,
         n: usize,
+        take_every_offer: bool,
     ) -> Result<(), Error> {
         if self.workers.len() < threads {
             let chunks = &self.chunks;
@@ -231,17 +252,24 @@ impl ParallelState {
             offers.slots.resize(slots, Offer::default());
         }
         let max_tasks = regions + slots;
+        // A schedule profile's pool holds every task a frame can make.
+        let capacity = if take_every_offer {
+            max_tasks
+        } else {
+            config.task_pool_capacity
+        };
         let capacity_ok = self
             .tasks
             .as_ref()
-            .is_some_and(|t| t.capacity() == config.task_pool_capacity);
+            .is_some_and(|t| t.capacity() == capacity);
         if !capacity_ok {
-            self.tasks = Some(TaskPool::with_capacity(config.task_pool_capacity)?);
+            self.tasks = Some(TaskPool::with_capacity(capacity)?);
         }
         for w in &mut self.workers {
             let w = w.get_mut();
             w.blocks.clear();
             w.links.clear();
+            w.records.clear();
             // Room for every task and link a frame can make: no growth later.
             w.blocks.reserve(max_tasks);
             w.links.reserve(max_tasks);
@@ -353,35 +381,52 @@ pub(crate) fn parallel_triangles(pool: &WorkerPool, mesh: &Mesh, out: &mut Vec<[
 /// Primitives per chunk of the parallel passes.
 const CHUNK: usize = 8192;
 
+/// How a parallel build is laid out over its workers.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Plan {
+    /// The workers the clustering is planned for (regions, bins): the
+    /// pool's, except in a schedule profile.
+    pub threads: usize,
+    /// A schedule profile: the task pool holds every task the frame can
+    /// make, so every offer is taken and timed as a task of its own.
+    pub take_every_offer: bool,
+}
+
 /// Build the node tree over `boxes` (scene box `scene`) with the pool's
-/// workers into `out`.
+/// workers into `out`, laid out by `plan`; each phase and task is timed on
+/// `clock` if there is one.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn build_parallel(
     pool: &WorkerPool,
     config: &BuildConfig,
+    plan: Plan,
     boxes: &PrimBoxes,
     scene: Aabb,
     state: &mut ParallelState,
     meter: &MemoryMeter,
     out: &mut NodeTree,
+    mut clock: Option<&mut Clock>,
 ) -> Result<(), Error> {
     let n = boxes.len();
-    let threads = pool.threads();
+    let threads = plan.threads;
     let params = Params::new(config, n);
     let wanted_regions = threads * config.cluster_factor;
     let bins = (config.cluster_bins_per_thread * threads).max(2);
     let axis = scene.longest_axis();
 
     // Cluster: per-worker min-max bins along the longest axis, summed.
-    state.prepare(config, threads, wanted_regions, n)?;
+    state.prepare(config, threads, wanted_regions, n, plan.take_every_offer)?;
     for w in &mut state.workers {
         let b = &mut w.get_mut().bins;
         b.clear();
         b.resize(2 * bins, 0);
     }
+    lap(&mut clock, "prepare", PhaseKind::Serial);
     let workers = &state.workers;
     pool.for_each_slice(n, |w, range| {
         bin_slice(boxes, range, &scene, axis, &mut workers[w].lock().bins)
     });
+    lap(&mut clock, "cluster", PhaseKind::DataParallel);
     state.bins.clear();
     state.bins.resize(2 * bins, 0);
     for w in &state.workers[..threads] {
@@ -434,19 +479,27 @@ pub(crate) fn build_parallel(
     let clusters = &state.clusters;
     let offers = &state.offers;
     let region_depth = &state.region_depth;
+    lap(&mut clock, "plan", PhaseKind::Serial);
+    // Tasks are timed from the start of their phase.
+    let phase_start = clock.as_ref().map(|c| c.phase_start());
     let run = |ctx: &TaskContext<'_, Task>, task: Task| {
         if error.lock().is_some() {
             return;
         }
+        let task_start = phase_start.map(|_| Instant::now());
         let mut guard = workers[ctx.worker()].lock();
         let WorkerState {
-            ws, blocks, links, ..
+            ws,
+            blocks,
+            links,
+            records,
+            ..
         } = &mut *guard;
         let node_start = ws.nodes.len();
         let prim_start = ws.leaf_prims.len();
         let link_start = links.len();
         // The task's cell, geometry and list (in the worker's left stack).
-        let (cell, geom, depth, heap, dup, region, span) = match task.kind {
+        let (cell, geom, depth, heap, dup, region, span, parent) = match task.kind {
             TaskKind::Region(j) => {
                 let j = j as usize;
                 let cell = clusters.cell(&scene, j);
@@ -468,7 +521,7 @@ pub(crate) fn build_parallel(
                 // The clustering's reference growth, shared out so that the
                 // regions' `count / dup` sum to `n` (see `max_duplication`).
                 let dup = (regions * count) as f32 / n.max(1) as f32;
-                (cell, geom, region_depth[j], 1u32, dup, j, span)
+                (cell, geom, region_depth[j], 1u32, dup, j, span, None)
             }
             TaskKind::Regions => unreachable!("region tokens are unpacked before a block starts"),
             TaskKind::Spawned(s) => {
@@ -487,10 +540,12 @@ pub(crate) fn build_parallel(
                     o.dup,
                     s as usize / per_region,
                     span,
+                    Some(o.parent),
                 )
             }
         };
         let ws_bytes = ws.capacity_bytes();
+        let mut offer_log = Vec::new();
         let mut sub = Subtree {
             params: &params,
             boxes,
@@ -502,10 +557,14 @@ pub(crate) fn build_parallel(
                 next_id: &next_id,
                 slot_base: region * per_region,
                 heap_limit,
+                task_id: task.id,
+                log: task_start.map(|t| (&mut offer_log, t)),
             },
             node_base: node_start,
             prim_base: prim_start,
             memory: Charged::resume(meter, ws_bytes),
+            visits: 0,
+            big_visits: 0,
         };
         // A failed build leaves its lists on the stacks, unreleased (the
         // spans it took below this one are still live, so releasing this
@@ -515,8 +574,9 @@ pub(crate) fn build_parallel(
             error.lock().get_or_insert(e);
             return;
         }
+        let (visits, big_visits) = (sub.visits, sub.big_visits);
         ws.stacks[LEFT].release(span);
-        blocks.push(Block {
+        let block = Block {
             id: task.id,
             node_start,
             node_count: ws.nodes.len() - node_start,
@@ -524,7 +584,24 @@ pub(crate) fn build_parallel(
             prim_count: ws.leaf_prims.len() - prim_start,
             link_start,
             link_count: links.len() - link_start,
-        });
+        };
+        blocks.push(block);
+        if let (Some(phase), Some(start)) = (phase_start, task_start) {
+            records.push(TaskTime {
+                id: task.id,
+                parent,
+                region: region as u32,
+                worker: ctx.worker() as u32,
+                start: start - phase,
+                end: phase.elapsed(),
+                refs: span.len(),
+                visits,
+                big_visits,
+                nodes: block.node_count,
+                leaf_refs: block.prim_count,
+                offers: offer_log,
+            });
+        }
     };
     pool.run_tasks(tasks, |ctx, task| match task.kind {
         TaskKind::Regions => loop {
@@ -545,8 +622,22 @@ pub(crate) fn build_parallel(
     if let Some(e) = error.into_inner() {
         return Err(e);
     }
+    lap(&mut clock, "subtrees", PhaseKind::Tasks);
     merge(state, next_id.into_inner() as usize, scene, meter, n, out)?;
-    state.recycle(config)
+    lap(&mut clock, "merge", PhaseKind::Serial);
+    state.recycle(config)?;
+    lap(&mut clock, "recycle", PhaseKind::Serial);
+    if let Some(c) = clock {
+        let r = &mut c.report;
+        r.threads = pool.threads();
+        r.planned_threads = threads;
+        r.task_pool_capacity = config.task_pool_capacity;
+        r.regions = regions;
+        for w in &mut state.workers {
+            r.tasks.append(&mut w.get_mut().records);
+        }
+    }
+    Ok(())
 }
 
 /// Pre-order top levels over regions `a..b`: inner nodes at the clustering

@@ -282,6 +282,12 @@ pub(super) struct Subtree<'a, S: Spawn> {
     pub prim_base: usize,
     /// The memory budget, charged as the workspace grows.
     pub memory: Charged<'a>,
+    /// References visited: the list lengths of the nodes built so far (see
+    /// [`TaskTime::visits`](super::report::TaskTime::visits)).
+    pub visits: u64,
+    /// The part of `visits` in nodes of at least
+    /// [`BIG_NODE`](super::report::BIG_NODE) references.
+    pub big_visits: u64,
 }
 
 /// How many nodes between two checks of the memory budget.
@@ -305,6 +311,10 @@ impl<S: Spawn> Subtree<'_, S> {
         dup: f32,
     ) -> Result<(), Error> {
         let n = span.len();
+        self.visits += n as u64;
+        if n >= super::report::BIG_NODE {
+            self.big_visits += n as u64;
+        }
         // A small node whose subtree stays on this worker: its events are
         // sorted once, for the whole subtree.
         if n <= self.params.sweep_threshold

@@ -7,11 +7,15 @@
 //! - [`figures`]: the protocol's figures of one mesh;
 //! - [`sweep`]: the time-against-error sweep;
 //! - [`report`]: the Markdown tables and the CSV file;
+//! - [`scaling`]: the phase report and the thread scaling predicted to 64
+//!   workers;
+//! - [`report`]: the Markdown tables and the CSV file;
 //! - [`plot`]: the SVG plot.
 
 mod figures;
 mod plot;
 mod report;
+mod scaling;
 mod sweep;
 
 use std::fs::File;
@@ -51,7 +55,9 @@ scene, but not the protocol's figures.
 
 The sweep (build time against SAH ratio, 19 settings) runs at the largest \
 thread count on meshes of at most 200,000 triangles; --sweep-all adds the \
-bigger ones (bunny-1M: many minutes).")]
+bigger ones (bunny-1M: many minutes).
+
+Thread scaling (every mesh): the fast builder's build at each thread count with its phases timed, and the build predicted for 1 to 64 workers by a simulated schedule of the tasks of a build planned for that many workers and timed on one; predicted against measured where this machine has the threads. --phases adds each build's phase table; --scaling measures only this.")]
 pub struct Args {
     /// OBJ files to measure besides the built-in scene.
     #[arg(value_name = "MESH")]
@@ -82,6 +88,31 @@ pub struct Args {
     /// threads into this SVG file.
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
+    /// Print the phase report of each measured build (serial and parallel
+    /// parts, tasks, largest task, idle time per worker).
+    #[arg(long)]
+    pub phases: bool,
+    /// Measure only thread scaling: no protocol figures, no sweep.
+    #[arg(long)]
+    pub scaling: bool,
+    /// The socket memory bandwidth the scaling ceiling assumes, in GB/s
+    /// (default 100, a server socket's order).
+    #[arg(long, value_name = "GBS", default_value_t = 100.0, value_parser = parse_bandwidth)]
+    pub bandwidth: f64,
+    /// With stanford-bunny.obj, also measure bunny-4M (subdivided three
+    /// times, 4,444,864 triangles).
+    #[arg(long)]
+    pub bunny_4m: bool,
+}
+
+/// A bandwidth in GB/s: finite and positive.
+fn parse_bandwidth(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|e| format!("{e}"))?;
+    if v.is_finite() && v > 0.0 && v <= 1e6 {
+        Ok(v)
+    } else {
+        Err(format!("{s} is not a bandwidth in GB/s (0 < GB/s <= 10^6)"))
+    }
 }
 
 /// How much work each figure gets: the protocol's in full mode, less in
@@ -181,8 +212,12 @@ fn meshes(args: &Args) -> Result<Vec<(String, Mesh)>, Error> {
         let bunny = stem == "stanford-bunny";
         if bunny {
             let big = generate::subdivide_midpoint(&mesh, 2);
+            let huge = args.bunny_4m.then(|| generate::subdivide_midpoint(&big, 1));
             out.push((stem, mesh));
             out.push(("bunny-1M".to_owned(), big));
+            if let Some(huge) = huge {
+                out.push(("bunny-4M".to_owned(), huge));
+            }
         } else {
             out.push((stem, mesh));
         }
@@ -224,11 +259,26 @@ pub fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         .collect::<Result<Vec<_>, _>>()?;
     let widest = pools.last().expect("at least one thread count");
     report::print_header(&effort, &threads);
+    let machine = scaling::Machine::measure(widest, args.bandwidth);
 
     let mut rows: Vec<Row> = Vec::new();
     let mut points: Vec<SweepPoint> = Vec::new();
+    let mut scalings = Vec::new();
     for (name, mesh) in meshes {
         let mesh_start = Instant::now();
+        let s = scaling::measure(&name, &mesh, &pools, effort.builds, machine)?;
+        if args.phases {
+            scaling::print_phases(&s);
+        }
+        scaling::print_prediction(&s);
+        scalings.push(s);
+        if args.scaling {
+            println!(
+                "\n{name}: measured in {:.0} s",
+                mesh_start.elapsed().as_secs_f64()
+            );
+            continue;
+        }
         let mut case = Case::new(name, mesh, &effort, widest)?;
         let mesh_rows = figures::measure(&mut case, &pools, &effort)?;
         report::print_figures(&case, &mesh_rows);
@@ -256,7 +306,7 @@ pub fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     }
     if let Some(plot) = plot {
         let path = plot.path().to_path_buf();
-        let svg = plot::svg(&rows, &points).map_err(|e| Error::Io {
+        let svg = plot::svg(&rows, &points, &scalings).map_err(|e| Error::Io {
             path: path.clone(),
             source: std::io::Error::other(e),
         })?;

@@ -1,7 +1,8 @@
 //! `kdray bench --plot FILE.svg`: two panels, drawn with plotters' SVG
 //! backend (text is left to the SVG viewer, so no font files are needed):
 //! build ms against SAH ratio over the sweep, Pareto-optimal points filled
-//! and joined, and time to image against thread count for each mesh.
+//! and joined, time to image against thread count for each mesh, and the
+//! build's speedup against threads, measured and predicted to 64 workers.
 
 use std::ops::Range;
 use std::path::Path;
@@ -12,11 +13,12 @@ use plotters::prelude::*;
 use kdray::Error;
 
 use super::figures::Row;
+use super::scaling::Scaling;
 use super::sweep::SweepPoint;
 use super::OutFile;
 
 /// Size of the whole picture in pixels.
-const SIZE: (u32, u32) = (1400, 620);
+const SIZE: (u32, u32) = (1400, 1000);
 
 /// Create the plot file; only `.svg` names are accepted.
 pub fn create(path: &Path) -> Result<OutFile, Error> {
@@ -84,8 +86,8 @@ fn linear_range(values: impl Iterator<Item = f64>) -> Range<f64> {
     lo - margin..hi + margin
 }
 
-/// Both panels as SVG text.
-pub fn svg(rows: &[Row], points: &[SweepPoint]) -> Result<String, String> {
+/// Every panel as SVG text.
+pub fn svg(rows: &[Row], points: &[SweepPoint], scalings: &[Scaling]) -> Result<String, String> {
     let err = |e: &dyn std::fmt::Display| e.to_string();
     let mut svg = String::new();
     {
@@ -93,10 +95,71 @@ pub fn svg(rows: &[Row], points: &[SweepPoint]) -> Result<String, String> {
         root.fill(&WHITE).map_err(|e| err(&e))?;
         let (left, right) = root.split_horizontally(SIZE.0 * 11 / 20);
         draw_sweeps(&left, points).map_err(|e| err(&e))?;
-        draw_threads(&right, rows).map_err(|e| err(&e))?;
+        let (top, bottom) = right.split_vertically(SIZE.1 / 2);
+        draw_threads(&top, rows).map_err(|e| err(&e))?;
+        draw_scaling(&bottom, scalings).map_err(|e| err(&e))?;
         root.present().map_err(|e| err(&e))?;
     }
     Ok(svg)
+}
+
+/// Build speedup against threads (both log 2): measured (filled dots),
+/// predicted by the simulated schedule (lines), and the ideal line.
+fn draw_scaling(area: &Area<'_>, scalings: &[Scaling]) -> Result<(), DrawError> {
+    let max_threads = scalings
+        .iter()
+        .flat_map(|s| s.predicted.iter().map(|(_, p)| p.threads))
+        .max()
+        .unwrap_or(1)
+        .max(2);
+    let top = (max_threads as f64).log2();
+    let x = Axis {
+        range: -0.2..top + 0.2,
+        desc: "threads (log scale)",
+        labels: top as usize + 1,
+        format: &|v| format!("{:.0}", 2f64.powf(*v)),
+    };
+    let y = Axis {
+        range: -0.5..top + 0.3,
+        desc: "build speedup over 1 thread (log scale)",
+        labels: top as usize + 2,
+        format: &|v| format!("{:.1}", 2f64.powf(*v)),
+    };
+    let mut chart = chart(
+        area,
+        "Build scaling: measured (dots), predicted (lines)",
+        x,
+        y,
+    )?;
+    chart
+        .draw_series(LineSeries::new(
+            [(0.0, 0.0), (top, top)],
+            BLACK.mix(0.5).stroke_width(1),
+        ))?
+        .label("ideal")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.mix(0.5)));
+    for (i, s) in scalings.iter().enumerate() {
+        let color = Palette99::pick(i).to_rgba();
+        let base = s.baseline().as_secs_f64();
+        let speedup = |d: std::time::Duration| (base / d.as_secs_f64().max(1e-12)).log2();
+        let line: Vec<(f64, f64)> = s
+            .predicted
+            .iter()
+            .map(|(_, p)| ((p.threads as f64).log2(), speedup(p.total)))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(line, color.stroke_width(2)))?
+            .label(s.mesh.clone())
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2)));
+        chart.draw_series(s.measured.iter().map(|r| {
+            Circle::new(
+                ((r.threads as f64).log2(), speedup(r.total)),
+                5,
+                color.filled(),
+            )
+        }))?;
+    }
+    legend(&mut chart)
 }
 
 type Area<'a> = DrawingArea<SVGBackend<'a>, plotters::coord::Shift>;
