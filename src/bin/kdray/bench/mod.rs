@@ -131,6 +131,9 @@ pub struct Effort {
     /// Triangle tests the brute-force reference may make per mesh: the ray
     /// subsample is this over the triangle count (all rays if they fit).
     pub brute_force_tests: u64,
+    /// Rounds of the thread-scaling measurement (every builder once a
+    /// round).
+    pub scaling_rounds: scaling::Rounds,
     /// True in quick mode.
     pub quick: bool,
 }
@@ -144,6 +147,10 @@ impl Effort {
                 exact_builds: 1,
                 frames: 3,
                 brute_force_tests: 1_000_000_000,
+                scaling_rounds: scaling::Rounds {
+                    validated: 3,
+                    predicted: 1,
+                },
                 quick,
             }
         } else {
@@ -153,6 +160,10 @@ impl Effort {
                 exact_builds: 5,
                 frames: 5,
                 brute_force_tests: 10_000_000_000,
+                scaling_rounds: scaling::Rounds {
+                    validated: 15,
+                    predicted: 3,
+                },
                 quick,
             }
         }
@@ -266,7 +277,7 @@ pub fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let mut scalings = Vec::new();
     for (name, mesh) in meshes {
         let mesh_start = Instant::now();
-        let s = scaling::measure(&name, &mesh, &pools, effort.builds, machine)?;
+        let s = scaling::measure(&name, &mesh, &pools, effort.scaling_rounds, machine)?;
         if args.phases {
             scaling::print_phases(&s);
         }

@@ -151,12 +151,8 @@ fn draw_scaling(area: &Area<'_>, scalings: &[Scaling]) -> Result<(), DrawError> 
             .draw_series(LineSeries::new(line, color.stroke_width(2)))?
             .label(s.mesh.clone())
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2)));
-        chart.draw_series(s.measured.iter().map(|r| {
-            Circle::new(
-                ((r.threads as f64).log2(), speedup(r.total)),
-                5,
-                color.filled(),
-            )
+        chart.draw_series(s.measured.iter().map(|(t, r)| {
+            Circle::new(((*t as f64).log2(), speedup(r.total)), 5, color.filled())
         }))?;
     }
     legend(&mut chart)

@@ -212,7 +212,7 @@ fn median_report(mut reports: Vec<BuildReport>) -> BuildReport {
 /// moves every figure alike; each builder's median report is kept.
 fn interleaved(
     builders: &[Builder],
-    corun: &mut Corun<'_>,
+    mut corun: Option<&mut Corun<'_>>,
     mesh: &Mesh,
     runs: usize,
 ) -> Result<Vec<BuildReport>, Error> {
@@ -225,7 +225,9 @@ fn interleaved(
         for ((b, tree), out) in builders.iter().zip(&mut trees).zip(&mut reports) {
             out.push(b.rebuild_reported(mesh, tree)?);
         }
-        corun.sample(mesh)?;
+        if let Some(c) = corun.as_deref_mut() {
+            c.sample(mesh)?;
+        }
     }
     Ok(reports.into_iter().map(median_report).collect())
 }
@@ -237,7 +239,9 @@ pub struct Scaling {
     /// Its triangles.
     pub triangles: usize,
     /// Real builds, one per measured thread count (ascending).
-    pub measured: Vec<BuildReport>,
+    /// (A build below the serial threshold runs on one worker whatever the
+    /// thread count: the count is the pool's.)
+    pub measured: Vec<(usize, BuildReport)>,
     /// For each of [`PREDICTED`] and each measured count not in it: the
     /// one-worker profile and its prediction.
     pub predicted: Vec<(BuildReport, Prediction)>,
@@ -248,13 +252,16 @@ pub struct Scaling {
 impl Scaling {
     /// The measured build at `threads`, if it was measured.
     pub fn measured_at(&self, threads: usize) -> Option<&BuildReport> {
-        self.measured.iter().find(|r| r.threads == threads)
+        self.measured
+            .iter()
+            .find(|(t, _)| *t == threads)
+            .map(|(_, r)| r)
     }
 
     /// The one-thread build the speedups are against.
     pub fn baseline(&self) -> Duration {
         self.measured_at(1)
-            .or(self.measured.first())
+            .or(self.measured.first().map(|(_, r)| r))
             .map_or(Duration::ZERO, |r| r.total)
     }
 
@@ -287,12 +294,22 @@ pub fn relative_error(predicted: Duration, measured: Duration) -> f64 {
     predicted.as_secs_f64() / measured.as_secs_f64().max(1e-12) - 1.0
 }
 
+/// How many rounds each part of the scaling measurement takes.
+#[derive(Clone, Copy, Debug)]
+pub struct Rounds {
+    /// The real builds at each measured thread count, their profiles and
+    /// the co-run samples: what the validation compares.
+    pub validated: usize,
+    /// The profiles of the other worker counts (predicted only).
+    pub predicted: usize,
+}
+
 /// Measure `mesh` on each of `pools` and predict 1 to 64 workers.
 pub fn measure(
     name: &str,
     mesh: &Mesh,
     pools: &[Arc<WorkerPool>],
-    runs: usize,
+    rounds: Rounds,
     machine: Machine,
 ) -> Result<Scaling, Error> {
     let config = BuildConfig::default();
@@ -304,28 +321,43 @@ pub fn measure(
             Builder::with_pool(config.clone(), pool.clone())
         });
     }
-    let mut counts: Vec<usize> = PREDICTED.to_vec();
-    counts.extend(pools.iter().map(|p| p.threads()));
-    counts.sort_unstable();
-    counts.dedup();
-    for &t in &counts {
+    let mut measured_counts: Vec<usize> = pools.iter().map(|p| p.threads()).collect();
+    measured_counts.dedup();
+    for &t in &measured_counts {
         builders.push(Builder::schedule_profiler(config.clone(), t)?);
     }
     let widest = pools.last().expect("at least one pool");
     let mut corun = Corun::new(widest);
-    let mut reports = interleaved(&builders, &mut corun, mesh, runs)?;
-    let profiles = reports.split_off(pools.len());
-    let measured = reports;
+    let mut reports = interleaved(&builders, Some(&mut corun), mesh, rounds.validated)?;
+    let mut profiles: Vec<(usize, BuildReport)> = measured_counts
+        .iter()
+        .copied()
+        .zip(reports.split_off(pools.len()))
+        .collect();
+    // The other counts: predicted only, fewer rounds.
+    let far: Vec<usize> = PREDICTED
+        .iter()
+        .copied()
+        .filter(|t| !measured_counts.contains(t))
+        .collect();
+    let far_builders = far
+        .iter()
+        .map(|&t| Builder::schedule_profiler(config.clone(), t))
+        .collect::<Result<Vec<_>, _>>()?;
+    let far_reports = interleaved(&far_builders, None, mesh, rounds.predicted)?;
+    profiles.extend(far.into_iter().zip(far_reports));
+    profiles.sort_by_key(|(t, _)| *t);
     let slowdown = corun.slowdown();
     let model = ScheduleModel {
         slowdown,
         ..machine.model
     };
     let mut predicted = Vec::new();
-    for (profile, t) in profiles.into_iter().zip(counts) {
+    for (t, profile) in profiles {
         let p = simulate(&profile, t, &model)?;
         predicted.push((profile, p));
     }
+    let measured = measured_counts.into_iter().zip(reports).collect();
     let machine = Machine { model, ..machine };
     Ok(Scaling {
         mesh: name.to_owned(),
@@ -343,7 +375,7 @@ pub fn print_phases(s: &Scaling) {
         "| threads | total ms | serial ms | data-parallel ms | tasks ms | tasks | largest task ms (refs) | idle per worker ms |"
     );
     println!("|---:|---:|---:|---:|---:|---:|---:|---|");
-    for r in &s.measured {
+    for (t, r) in &s.measured {
         let largest = r.largest_task().map_or("-".to_owned(), |t| {
             format!("{:.2} ({})", ms(t.duration()), t.refs)
         });
@@ -354,7 +386,7 @@ pub fn print_phases(s: &Scaling) {
             .collect();
         println!(
             "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} | {} |",
-            r.threads,
+            t,
             ms(r.total),
             ms(r.time_of(PhaseKind::Serial)),
             ms(r.time_of(PhaseKind::DataParallel)),
@@ -373,8 +405,8 @@ pub fn print_phases(s: &Scaling) {
         phases.join(", ")
     };
     println!("\nPhases, ms:\n");
-    for r in &s.measured {
-        println!("- {} threads: {}", r.threads, line(r));
+    for (t, r) in &s.measured {
+        println!("- {t} threads: {}", line(r));
     }
     for (profile, _) in &s.predicted {
         println!(
@@ -399,12 +431,14 @@ pub fn print_prediction(s: &Scaling) {
          (task pool {} entries; dispatch {:.1} us a data-parallel pass, hand-off {:.1} us, \
          work {:.3}x slower when all {} workers here build at once: measured here, and taken \
          for every T > 1). Ceiling: bytes streamed over min(T x {:.1} GB/s measured per core, \
-         {:.0} GB/s stated socket). Speedups against the measured 1-thread build.\n",
+         {:.0} GB/s stated socket). Speedups against the measured 1-thread build. The 1-thread \
+         row compares two runs of the same serial build (a profile planned for one worker is \
+         the serial builder): its error is this run's noise.\n",
         s.predicted.first().map_or(0, |(p, _)| p.task_pool_capacity),
         m.model.dispatch.as_secs_f64() * 1e6,
         m.model.handoff.as_secs_f64() * 1e6,
         m.model.slowdown,
-        s.measured.last().map_or(1, |r| r.threads),
+        s.measured.last().map_or(1, |(t, _)| *t),
         m.core_bandwidth / 1e9,
         m.socket_bandwidth / 1e9,
     );
