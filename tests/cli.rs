@@ -5,10 +5,14 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+/// The binary with no display, whatever the test runner has: `kdray`
+/// with no arguments then writes PNG frames, and `kdray view` refuses.
 fn kdray(args: &[&std::ffi::OsStr]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_kdray"))
         .args(args)
         .env("RUST_BACKTRACE", "1")
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
         .output()
         .expect("the kdray binary runs")
 }
@@ -257,6 +261,8 @@ fn no_arguments_animate_the_built_in_scene_into_out() {
     let dir = scratch("no-args");
     let out = Command::new(env!("CARGO_BIN_EXE_kdray"))
         .current_dir(&dir)
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
         .output()
         .expect("the kdray binary runs");
     let text = String::from_utf8_lossy(&out.stdout);
@@ -267,6 +273,59 @@ fn no_arguments_animate_the_built_in_scene_into_out() {
     );
     let frames = std::fs::read_dir(dir.join("out")).unwrap().count();
     assert_eq!(frames, 10, "{text}");
+}
+
+/// `kdray view` with no display says so in one line and fails.
+#[test]
+fn view_without_a_display_fails_cleanly() {
+    let out = kdray(&args(&["view", "--frames", "1"]));
+    assert_eq!(out.status.code(), Some(1));
+    let err = stderr(&out);
+    assert!(
+        err.contains("no display") && err.lines().count() == 1,
+        "{err}"
+    );
+}
+
+/// `kdray animate -o NAME.gif`: one looping GIF of the frames asked for,
+/// at the size asked for and the rate given, that decodes.
+#[test]
+fn animate_writes_a_gif() {
+    use image::AnimationDecoder as _;
+    let dir = scratch("gif");
+    let gif = dir.join("anim.gif");
+    let mut list = args(&[
+        "animate", "--frames", "6", "--every", "2", "--width", "64", "--height", "48", "--fps",
+        "8", "-o",
+    ]);
+    list.push(gif.as_os_str());
+    let text = succeeded(&kdray(&list));
+    assert!(text.contains("3 frames written"), "{text}");
+    let file = std::io::BufReader::new(std::fs::File::open(&gif).unwrap());
+    let frames = image::codecs::gif::GifDecoder::new(file)
+        .unwrap()
+        .into_frames()
+        .collect_frames()
+        .unwrap();
+    assert_eq!(frames.len(), 3);
+    for f in &frames {
+        assert_eq!(f.buffer().dimensions(), (64, 48));
+        let (num, den) = f.delay().numer_denom_ms();
+        let delay = num / den.max(1);
+        assert!(
+            (120..=130).contains(&delay),
+            "1/8 s in GIF's hundredths: {delay} ms"
+        );
+    }
+    // Not blank: the scene has more than one colour.
+    let first = frames[0].buffer();
+    assert!(first.pixels().any(|p| p != first.get_pixel(0, 0)));
+    // --fps without a GIF, and a GIF that cannot be written, fail first.
+    assert_fails_cleanly(&kdray(&args(&["animate", "--fps", "5"])), "--fps");
+    let bad = dir.join("no-such-dir").join("x.gif");
+    let mut list = args(&["animate", "--frames", "2", "-o"]);
+    list.push(bad.as_os_str());
+    assert_fails_cleanly(&kdray(&list), "x.gif");
 }
 
 #[test]

@@ -13,6 +13,9 @@ mod animate;
 mod bench;
 #[path = "kdray/render.rs"]
 mod render;
+#[cfg(feature = "viewer")]
+#[path = "kdray/view/mod.rs"]
+mod view;
 
 use std::process::ExitCode;
 
@@ -25,8 +28,9 @@ use kdray::runtime::CountingAllocator;
 #[global_allocator]
 static ALLOC: CountingAllocator = CountingAllocator::new();
 
-/// Parallel SAH kd-trees and a packet ray tracer. With no subcommand:
-/// a short animation of the built-in scene, written to out/.
+/// Parallel SAH kd-trees and a packet ray tracer. With no subcommand: the
+/// built-in scene animated in a window (`kdray view`) when there is a
+/// display, else a short animation of it written to out/ as PNG frames.
 #[derive(Parser, Debug)]
 #[command(name = "kdray", version, about)]
 struct Cli {
@@ -45,6 +49,26 @@ enum Command {
     /// time, tree quality, render speed, memory and correctness, and a sweep
     /// of build time against tree quality.
     Bench(bench::Args),
+    /// Watch a scene animate in a window, its tree rebuilt every frame;
+    /// move the camera, switch builder, threads, shadows and packets.
+    #[cfg(feature = "viewer")]
+    View(view::Args),
+}
+
+/// What `kdray` with no subcommand does: the viewer when there is a
+/// display, PNG frames otherwise.
+fn default_run() -> Result<(), Box<dyn std::error::Error>> {
+    #[cfg(feature = "viewer")]
+    if view::display_available() {
+        match view::run(&view::Args::quick_demo()) {
+            // A display that gives no window: the PNG frames after all.
+            Err(e) if view::is_no_window(&e) => {
+                eprintln!("kdray: {e}; writing PNG frames to out/ instead");
+            }
+            other => return other.map_err(Into::into),
+        }
+    }
+    animate::run(&animate::Args::quick_demo()).map_err(Into::into)
 }
 
 fn main() -> ExitCode {
@@ -57,7 +81,9 @@ fn main() -> ExitCode {
         Some(Command::Render(args)) => render::run(args).map_err(Into::into),
         Some(Command::Animate(args)) => animate::run(args).map_err(Into::into),
         Some(Command::Bench(args)) => bench::run(args),
-        None => animate::run(&animate::Args::quick_demo()).map_err(Into::into),
+        #[cfg(feature = "viewer")]
+        Some(Command::View(args)) => view::run(args).map_err(Into::into),
+        None => default_run(),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -355,6 +355,22 @@ impl DynamicScene {
         Ok(())
     }
 
+    /// [`DynamicScene::rebuild`] with the exact O(N log N) SAH builder for
+    /// the dynamic tree (`config`'s threads and leaf rules): the best trees,
+    /// built slower and with fresh memory every frame (for comparing
+    /// builders, as `kdray view` does; not allocation-free).
+    pub fn rebuild_exact(&mut self, config: &BuildConfig) -> Result<(), Error> {
+        if self.static_builds == 0 {
+            self.static_tree = build_exact(&self.static_mesh, config)?;
+            self.static_builds += 1;
+        }
+        self.dynamic_tree = build_exact(&self.dynamic_mesh, config)?;
+        if let Some(c) = &mut self.crowd {
+            c.instances.update(&c.transforms)?;
+        }
+        Ok(())
+    }
+
     /// The trees, to trace as one: static triangles first, then the moving
     /// parts', then the instanced crowd's (an empty third layer without).
     pub fn layers(&self) -> Layers<'_, 3> {

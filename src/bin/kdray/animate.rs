@@ -22,9 +22,9 @@ use kdray::scene::{demo, obj};
 use kdray::scene::{Material, SceneParts};
 use kdray::{Error, Mesh};
 
-/// Flags of `kdray animate`.
-#[derive(clap::Args, Debug, Clone)]
-pub struct Args {
+/// The scene to animate: what `kdray animate` and `kdray view` share.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct SceneArgs {
     /// The model to animate (an OBJ file); none: the built-in scene.
     #[arg(conflicts_with = "keyframes")]
     pub model: Option<PathBuf>,
@@ -49,12 +49,24 @@ pub struct Args {
     /// the exact SAH builder and traced with the moving part.
     #[arg(long = "static", value_name = "FILE")]
     pub static_scene: Option<PathBuf>,
+}
+
+/// Flags of `kdray animate`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct Args {
+    /// The scene.
+    #[command(flatten)]
+    pub scene: SceneArgs,
     /// Frames to render.
     #[arg(long, default_value_t = 24, value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub frames: u32,
-    /// Folder for the PNG frames (made if missing).
+    /// Folder for the PNG frames (made if missing), or a file name ending
+    /// in `.gif` for one animated GIF.
     #[arg(short, long, default_value = "out")]
     pub output: PathBuf,
+    /// Frames a second of the GIF (default: the rate the run achieved).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub fps: Option<u32>,
     /// Image width in pixels.
     #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(1..=16384))]
     pub width: u32,
@@ -76,12 +88,7 @@ impl Args {
     /// The short run of `kdray` with no arguments: the built-in scene.
     pub fn quick_demo() -> Args {
         Args {
-            model: None,
-            keyframes: None,
-            deform: None,
-            crowd: None,
-            instanced: false,
-            static_scene: None,
+            scene: SceneArgs::default(),
             frames: 10,
             output: PathBuf::from("out"),
             width: 512,
@@ -89,6 +96,7 @@ impl Args {
             threads: 0,
             every: 1,
             no_shadows: false,
+            fps: None,
         }
     }
 }
@@ -112,7 +120,7 @@ impl FrameTimes {
 
 /// Run `kdray animate`.
 pub fn run(args: &Args) -> Result<(), Error> {
-    let (mut scene, camera, what) = make_scene(args)?;
+    let (mut scene, camera, what) = make_scene(&args.scene, args.width, args.height)?;
     let pool = Arc::new(WorkerPool::new(args.threads)?);
     let builder = Builder::with_pool(BuildConfig::default(), pool.clone());
     let settings = RenderSettings {
@@ -120,7 +128,24 @@ pub fn run(args: &Args) -> Result<(), Error> {
         ..RenderSettings::default()
     };
     let mut renderer = Renderer::with_pool(pool.clone(), settings);
-    if args.every > 0 {
+    let gif = is_gif(&args.output);
+    if args.fps.is_some() && !gif {
+        return Err(Error::Config {
+            field: "fps",
+            message: "--fps sets the rate of a GIF: give -o NAME.gif".into(),
+        });
+    }
+    // A GIF's file is made now, so that a bad path fails before the run.
+    let mut gif_out = if gif {
+        let file = std::fs::File::create(&args.output).map_err(|source| Error::Io {
+            path: args.output.clone(),
+            source,
+        })?;
+        Some((file, Vec::new()))
+    } else {
+        None
+    };
+    if args.every > 0 && !gif {
         std::fs::create_dir_all(&args.output).map_err(|source| Error::Io {
             path: args.output.clone(),
             source,
@@ -164,7 +189,10 @@ pub fn run(args: &Args) -> Result<(), Error> {
         };
         times.push(t);
         if args.every > 0 && f % args.every as usize == 0 {
-            save(&frame, &args.output, f)?;
+            match &mut gif_out {
+                Some((_, frames)) => frames.push(rgba(&frame)),
+                None => save(&frame, &args.output, f)?,
+            }
             written += 1;
         }
         progress.frame(&format!(
@@ -177,13 +205,68 @@ pub fn run(args: &Args) -> Result<(), Error> {
         ));
     }
     progress.finish();
+    if let Some((file, frames)) = gif_out {
+        // The run's own rate, over the frames written.
+        let mean =
+            times.iter().map(FrameTimes::total).sum::<Duration>() / times.len().max(1) as u32;
+        let step = mean * args.every.max(1);
+        let fps = args
+            .fps
+            .map_or(1.0 / step.as_secs_f64().max(1e-3), f64::from);
+        write_gif(file, &args.output, frames, fps)?;
+        println!("GIF at {fps:.2} frames a second");
+    }
     summary(&times, written, &args.output);
     Ok(())
 }
 
+/// Whether `path` names a GIF file.
+fn is_gif(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("gif"))
+}
+
+/// A frame as an RGBA image.
+fn rgba(frame: &Frame) -> image::RgbaImage {
+    let bytes: Vec<u8> = frame
+        .pixels()
+        .iter()
+        .flat_map(|p| [p[0], p[1], p[2], 255])
+        .collect();
+    image::RgbaImage::from_raw(frame.width(), frame.height(), bytes)
+        .expect("a frame's pixels fill its size")
+}
+
+/// Write `frames` as a looping GIF at `fps` frames a second.
+fn write_gif(
+    file: std::fs::File,
+    path: &Path,
+    frames: Vec<image::RgbaImage>,
+    fps: f64,
+) -> Result<(), Error> {
+    use image::codecs::gif::{GifEncoder, Repeat};
+    let io = |e: image::ImageError| Error::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::other(e),
+    };
+    // GIF delays are in hundredths of a second.
+    let delay = image::Delay::from_numer_denom_ms((1000.0 / fps).round().max(10.0) as u32, 1);
+    let mut encoder = GifEncoder::new_with_speed(std::io::BufWriter::new(file), 10);
+    encoder.set_repeat(Repeat::Infinite).map_err(io)?;
+    for f in frames {
+        encoder
+            .encode_frame(image::Frame::from_parts(f, 0, 0, delay))
+            .map_err(io)?;
+    }
+    Ok(())
+}
+
 /// The scene, its camera and a name for it.
-fn make_scene(args: &Args) -> Result<(DynamicScene, Camera, String), Error> {
-    let (w, h) = (args.width, args.height);
+pub fn make_scene(
+    args: &SceneArgs,
+    w: u32,
+    h: u32,
+) -> Result<(DynamicScene, Camera, String), Error> {
     if args.model.is_none() && args.keyframes.is_none() {
         if args.deform.is_some() || args.static_scene.is_some() || args.crowd.is_some() {
             return Err(Error::Config {

@@ -13,8 +13,13 @@ use kdray::Error;
 /// Flags of `kdray render`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The OBJ file (its MTL files and textures are found next to it).
-    pub model: PathBuf,
+    /// The OBJ file (its MTL files and textures are found next to it);
+    /// without one, the built-in scene at `--time`.
+    pub model: Option<PathBuf>,
+    /// With no model: the built-in scene's animation time, 0 to 1 (frame
+    /// `k` of `kdray view` shows time `k / 239` within each loop of 240).
+    #[arg(long, default_value_t = 0.0, value_parser = parse_time)]
+    pub time: f32,
     /// Where to write the PNG image.
     #[arg(short, long, default_value = "out.png")]
     pub output: PathBuf,
@@ -47,9 +52,55 @@ pub struct Args {
     pub stats: bool,
 }
 
+/// An animation time in `[0, 1]`.
+fn parse_time(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(t) if (0.0..=1.0).contains(&t) => Ok(t),
+        _ => Err(format!("{s} is not a time between 0 and 1")),
+    }
+}
+
+/// Render the built-in scene at `args.time` as `kdray view` shows it: its
+/// dynamic tree built by the fast builder, the built-in view.
+fn render_builtin(args: &Args) -> Result<(), Error> {
+    let none = crate::animate::SceneArgs::default();
+    let (mut scene, camera, _) = crate::animate::make_scene(&none, args.width, args.height)?;
+    let pool = std::sync::Arc::new(WorkerPool::new(args.threads)?);
+    scene.set_time_on(&pool, args.time)?;
+    let builder = Builder::with_pool(BuildConfig::default(), pool.clone());
+    scene.rebuild(&builder)?;
+    let mut renderer = Renderer::with_pool(pool, settings(args));
+    let frame = renderer.render(&scene.layers(), scene.scene(), &camera)?;
+    frame.save_png(&args.output)
+}
+
+/// The render settings the flags ask for.
+fn settings(args: &Args) -> RenderSettings {
+    RenderSettings {
+        tracing: if args.single_rays {
+            Tracing::SingleRays
+        } else {
+            Tracing::Packets
+        },
+        shadows: !args.no_shadows,
+        reflect_depth: args.reflect_depth,
+        textures: !args.no_textures,
+        ..RenderSettings::default()
+    }
+}
+
 /// Run `kdray render`.
 pub fn run(args: &Args) -> Result<(), Error> {
-    let loaded = load_scene(&args.model)?;
+    let Some(model) = &args.model else {
+        return render_builtin(args);
+    };
+    if args.time != 0.0 {
+        return Err(Error::Config {
+            field: "time",
+            message: "--time is for the built-in scene (give no model)".into(),
+        });
+    }
+    let loaded = load_scene(model)?;
     for warning in &loaded.warnings {
         eprintln!("kdray: warning: {warning}");
     }
@@ -62,17 +113,7 @@ pub fn run(args: &Args) -> Result<(), Error> {
     let tree = Builder::with_pool(BuildConfig::default(), pool.clone()).build(scene.mesh())?;
     let build_time = start.elapsed();
 
-    let settings = RenderSettings {
-        tracing: if args.single_rays {
-            Tracing::SingleRays
-        } else {
-            Tracing::Packets
-        },
-        shadows: !args.no_shadows,
-        reflect_depth: args.reflect_depth,
-        textures: !args.no_textures,
-        ..RenderSettings::default()
-    };
+    let settings = settings(args);
     let camera = Camera::standard_view(bounds, args.width, args.height);
     let mut renderer = Renderer::with_pool(pool, settings);
     let frame = renderer.render(&tree, &scene, &camera)?;
@@ -82,7 +123,7 @@ pub fn run(args: &Args) -> Result<(), Error> {
         let c = &frame.counts;
         println!(
             "model      {} ({} triangles)",
-            args.model.display(),
+            model.display(),
             scene.mesh().len()
         );
         println!("threads    {}", renderer.pool().threads());
