@@ -75,6 +75,12 @@ struct Offers {
     prims: Vec<u32>,
     /// The offered child of each spawn slot (region, heap position).
     slots: Vec<Offer>,
+    /// References of the children offered this frame that a full pool
+    /// refused: with `prims`, what every offer of the frame holds, which
+    /// the tree alone decides (the same nodes are offered whoever builds
+    /// them), so the room kept for `prims` does not depend on how many
+    /// offers the schedule let through.
+    refused: usize,
 }
 
 /// One task's output in its worker's pools.
@@ -192,6 +198,9 @@ impl Spawn for TaskSpawner<'_> {
         // nothing.
         let mut offers = self.offers.lock();
         let taken = self.ctx.try_push(task).is_ok();
+        if !taken {
+            offers.refused += child.prims.len();
+        }
         if let Some((log, start)) = &mut self.log {
             log.push(report::Offer {
                 at: start.elapsed(),
@@ -202,7 +211,7 @@ impl Spawn for TaskSpawner<'_> {
         if !taken {
             return false;
         }
-        let Offers { prims, slots } = &mut *offers;
+        let Offers { prims, slots, .. } = &mut *offers;
         let start = prims.len();
         prims.extend_from_slice(child.prims);
         slots[slot] = Offer {
@@ -312,8 +321,9 @@ impl ParallelState {
                 .reset(config.bins, config.sweep_threshold, stack_peak)?;
         }
         let offers = self.offers.get_mut();
-        let offered = offers.prims.len();
+        let offered = offers.prims.len() + offers.refused;
         offers.prims.clear();
+        offers.refused = 0;
         if let Some(room) = grow_to(self.offer_room, offered) {
             offers.prims.reserve_exact(room);
             self.offer_room = room;
