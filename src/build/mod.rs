@@ -314,10 +314,15 @@ impl Builder {
     /// caller alone (one thread, or fewer primitives than the threshold).
     fn parallel_pool(&self, state: &mut State, n: usize) -> Result<Option<Arc<WorkerPool>>, Error> {
         let pool = state.pool(&self.config)?;
-        let threads = |p: &WorkerPool| self.profile_for.unwrap_or(p.threads());
         Ok(pool
-            .filter(|p| threads(p) > 1 && n >= self.config.serial_threshold.max(1))
+            .filter(|p| self.planned_threads(p) > 1 && n >= self.config.serial_threshold.max(1))
             .cloned())
+    }
+
+    /// The workers a build on `pool` is planned for: the pool's, or a
+    /// schedule profiler's count.
+    fn planned_threads(&self, pool: &WorkerPool) -> usize {
+        self.profile_for.unwrap_or(pool.threads())
     }
 
     /// The build proper, with the state locked.
@@ -355,7 +360,7 @@ impl Builder {
                 let scene = parallel::parallel_bounds(&pool, n, bounds, &mut state.boxes);
                 lap(&mut clock, "bounds", report::PhaseKind::DataParallel);
                 let plan = parallel::Plan {
-                    threads: self.profile_for.unwrap_or(pool.threads()),
+                    threads: self.planned_threads(&pool),
                     take_every_offer: self.profile_for.is_some(),
                 };
                 parallel::build_parallel(

@@ -198,9 +198,6 @@ impl Spawn for TaskSpawner<'_> {
         // nothing.
         let mut offers = self.offers.lock();
         let taken = self.ctx.try_push(task).is_ok();
-        if !taken {
-            offers.refused += child.prims.len();
-        }
         if let Some((log, start)) = &mut self.log {
             log.push(report::Offer {
                 at: start.elapsed(),
@@ -209,6 +206,7 @@ impl Spawn for TaskSpawner<'_> {
             });
         }
         if !taken {
+            offers.refused += child.prims.len();
             return false;
         }
         let Offers { prims, slots, .. } = &mut *offers;

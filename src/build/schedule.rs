@@ -102,6 +102,23 @@ struct Frame {
     elapsed: Duration,
 }
 
+impl Frame {
+    /// Task `task`, not started.
+    fn start(task: usize) -> Frame {
+        Frame {
+            task,
+            next: 0,
+            elapsed: Duration::ZERO,
+        }
+    }
+
+    /// The index of the task's next taken offer, if any is left.
+    fn next_offer(&self, tasks: &[TaskTime]) -> Option<usize> {
+        let offers = &tasks[self.task].offers;
+        (self.next..offers.len()).find(|&k| offers[k].taken)
+    }
+}
+
 /// One simulated worker.
 #[derive(Debug, Default)]
 struct Worker {
@@ -252,19 +269,17 @@ fn run_tasks(tasks: &[TaskTime], index: &[usize], regions: usize, pool: Pool) ->
         events.push(Reverse((Duration::ZERO, seq, w)));
         seq += 1;
     }
-    // Each worker has at most one pending event: `waiting[w]` is false while
-    // it is parked with none.
+    // Each worker has at most one pending event, none while it is parked
+    // (in `idle`).
     while let Some(Reverse((now, _, w))) = events.pop() {
         let worker = &mut workers[w];
         // Handle the event at the top frame: an offer or the task's end.
         if let Some(frame) = worker.stack.last().copied() {
-            let task = &tasks[frame.task];
-            let offer = task.offers[frame.next..].iter().position(|o| o.taken);
-            match offer {
+            match frame.next_offer(tasks) {
                 Some(k) => {
-                    let o = task.offers[frame.next + k];
+                    let o = tasks[frame.task].offers[k];
                     let top = worker.stack.last_mut().expect("a frame");
-                    top.next = frame.next + k + 1;
+                    top.next = k + 1;
                     top.elapsed = at(&o).max(frame.elapsed);
                     let child = index[o.child as usize];
                     if queue.len() < capacity {
@@ -275,11 +290,7 @@ fn run_tasks(tasks: &[TaskTime], index: &[usize], regions: usize, pool: Pool) ->
                         }
                     } else {
                         refused += 1;
-                        worker.stack.push(Frame {
-                            task: child,
-                            next: 0,
-                            elapsed: Duration::ZERO,
-                        });
+                        worker.stack.push(Frame::start(child));
                     }
                 }
                 None => {
@@ -292,11 +303,7 @@ fn run_tasks(tasks: &[TaskTime], index: &[usize], regions: usize, pool: Pool) ->
         if worker.stack.is_empty() {
             loop {
                 if worker.claiming && next_region < regions {
-                    worker.stack.push(Frame {
-                        task: index[next_region],
-                        next: 0,
-                        elapsed: Duration::ZERO,
-                    });
+                    worker.stack.push(Frame::start(index[next_region]));
                     next_region += 1;
                     started += 1;
                     break;
@@ -305,11 +312,7 @@ fn run_tasks(tasks: &[TaskTime], index: &[usize], regions: usize, pool: Pool) ->
                 match queue.pop_front() {
                     Some(Entry::Regions) => worker.claiming = true,
                     Some(Entry::Task(i)) => {
-                        worker.stack.push(Frame {
-                            task: i,
-                            next: 0,
-                            elapsed: Duration::ZERO,
-                        });
+                        worker.stack.push(Frame::start(i));
                         started += 1;
                         break;
                     }
@@ -321,10 +324,9 @@ fn run_tasks(tasks: &[TaskTime], index: &[usize], regions: usize, pool: Pool) ->
         match worker.stack.last() {
             Some(frame) => {
                 let task = &tasks[frame.task];
-                let next_at = task.offers[frame.next..]
-                    .iter()
-                    .find(|o| o.taken)
-                    .map_or(end(task), |o| at(o).min(end(task)));
+                let next_at = frame
+                    .next_offer(tasks)
+                    .map_or(end(task), |k| at(&task.offers[k]).min(end(task)));
                 let wait = next_at.saturating_sub(frame.elapsed);
                 events.push(Reverse((now + wait, seq, w)));
                 seq += 1;

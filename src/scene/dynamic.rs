@@ -343,16 +343,8 @@ impl DynamicScene {
     /// reused from frame to frame). The static tree is built by the first
     /// call, with the exact builder on `builder`'s threads, and then kept.
     pub fn rebuild(&mut self, builder: &Builder) -> Result<(), Error> {
-        if self.static_builds == 0 {
-            let config = BuildConfig::default().with_threads(builder.config().threads);
-            self.static_tree = build_exact(&self.static_mesh, &config)?;
-            self.static_builds += 1;
-        }
-        builder.rebuild(&self.dynamic_mesh, &mut self.dynamic_tree)?;
-        if let Some(c) = &mut self.crowd {
-            c.instances.update(&c.transforms)?;
-        }
-        Ok(())
+        let config = BuildConfig::default().with_threads(builder.config().threads);
+        self.rebuild_with(&config, |mesh, tree| builder.rebuild(mesh, tree))
     }
 
     /// [`DynamicScene::rebuild`] with the exact O(N log N) SAH builder for
@@ -360,11 +352,24 @@ impl DynamicScene {
     /// built slower and with fresh memory every frame (for comparing
     /// builders, as `kdray view` does; not allocation-free).
     pub fn rebuild_exact(&mut self, config: &BuildConfig) -> Result<(), Error> {
+        self.rebuild_with(config, |mesh, tree| {
+            *tree = build_exact(mesh, config)?;
+            Ok(())
+        })
+    }
+
+    /// The static tree (the first time, exact SAH with `static_config`),
+    /// the dynamic tree by `dynamic`, and the crowd's top-level tree.
+    fn rebuild_with(
+        &mut self,
+        static_config: &BuildConfig,
+        dynamic: impl FnOnce(&Mesh, &mut KdTree) -> Result<(), Error>,
+    ) -> Result<(), Error> {
         if self.static_builds == 0 {
-            self.static_tree = build_exact(&self.static_mesh, config)?;
+            self.static_tree = build_exact(&self.static_mesh, static_config)?;
             self.static_builds += 1;
         }
-        self.dynamic_tree = build_exact(&self.dynamic_mesh, config)?;
+        dynamic(&self.dynamic_mesh, &mut self.dynamic_tree)?;
         if let Some(c) = &mut self.crowd {
             c.instances.update(&c.transforms)?;
         }

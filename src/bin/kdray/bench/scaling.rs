@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 
 use kdray::build::schedule::{bandwidth_floor, simulate, Prediction, ScheduleModel};
 use kdray::build::{BuildConfig, BuildReport, Builder, PhaseKind};
-use kdray::metrics::{median, ms};
+use kdray::metrics::{median, median_time, ms};
 use kdray::runtime::{TaskPool, WorkerPool};
 use kdray::{Error, KdTree, Mesh};
 use parking_lot::Mutex;
@@ -56,14 +56,7 @@ impl Machine {
 /// Median wall time of an empty broadcast: waking every worker and waiting
 /// for the last.
 fn dispatch_cost(pool: &WorkerPool) -> Duration {
-    let mut times: Vec<Duration> = (0..201)
-        .map(|_| {
-            let t = Instant::now();
-            pool.broadcast(|_| {});
-            t.elapsed()
-        })
-        .collect();
-    median(&mut times)
+    median_time(201, || pool.broadcast(|_| {})).0
 }
 
 /// Median time from a push to the pushed task starting on another worker

@@ -134,7 +134,8 @@ pub fn run(args: &Args) -> Result<(), Error> {
         .map_err(|e| no_window(&format!("the window did not open: {e}")))?;
     let all = kdray::runtime::resolve_threads(0);
     let mut threads = kdray::runtime::resolve_threads(args.threads);
-    let settings = RenderSettings {
+    // The render settings L and M toggle, for every thread count alike.
+    let mut settings = RenderSettings {
         shadows: !args.no_shadows,
         ..RenderSettings::default()
     };
@@ -200,8 +201,15 @@ pub fn run(args: &Args) -> Result<(), Error> {
         if pressed(Key::T) {
             threads = threads % all + 1;
         }
-        let toggle_shadows = pressed(Key::L);
-        let toggle_packets = pressed(Key::M);
+        if pressed(Key::L) {
+            settings.shadows = !settings.shadows;
+        }
+        if pressed(Key::M) {
+            settings.tracing = match settings.tracing {
+                Tracing::Packets => Tracing::SingleRays,
+                Tracing::SingleRays => Tracing::Packets,
+            };
+        }
         let save = pressed(Key::P);
 
         // The frame.
@@ -210,16 +218,8 @@ pub fn run(args: &Args) -> Result<(), Error> {
         }
         let engine = engines[threads].as_mut().expect("made above");
         let s = engine.renderer.settings_mut();
-        if toggle_shadows {
-            s.shadows = !s.shadows;
-        }
-        if toggle_packets {
-            s.tracing = match s.tracing {
-                Tracing::Packets => Tracing::SingleRays,
-                Tracing::SingleRays => Tracing::Packets,
-            };
-        }
-        let (shadows, tracing) = (s.shadows, s.tracing);
+        (s.shadows, s.tracing) = (settings.shadows, settings.tracing);
+        let (shadows, tracing) = (settings.shadows, settings.tracing);
         let t0 = Instant::now();
         scene.set_time_on(
             &engine.pool,
@@ -245,11 +245,6 @@ pub fn run(args: &Args) -> Result<(), Error> {
         window
             .update_with_buffer(&buffer, w, h)
             .map_err(|e| no_window(&format!("the window stopped taking frames: {e}")))?;
-        // Keep the settings of every thread count alike.
-        for e in engines.iter_mut().flatten() {
-            let s = e.renderer.settings_mut();
-            (s.shadows, s.tracing) = (shadows, tracing);
-        }
         frame_times.push(now.elapsed());
         let recent = &frame_times[frame_times.len().saturating_sub(10)..];
         let fps = recent.len() as f64 / recent.iter().sum::<Duration>().as_secs_f64().max(1e-9);
