@@ -12,7 +12,7 @@
 use glam::{BVec3A, Vec3A};
 
 use super::prims::{PrimBox, PrimBoxes};
-use super::split::{Params, Split};
+use super::split::{Best, Params};
 use crate::geometry::Aabb;
 
 /// The stride of adaptive skipping for a node of `n` primitives.
@@ -64,7 +64,7 @@ pub(super) fn find_split_binned(
     cell: &Aabb,
     geom: &Aabb,
     counts: &mut [u32],
-) -> Split {
+) -> Best {
     let boxes = boxes.as_slice();
     let bins = params.bins;
     let counts = &mut counts[..6 * bins];
@@ -108,7 +108,7 @@ pub(super) fn find_split_binned(
     }
     let weight = n as f32 / binned.max(1) as f32;
     let inv_area = 1.0 / cell.surface_area();
-    let mut best = Split::INVALID;
+    let mut best = Best::NONE;
     for a in 0..3 {
         let lo_edge = geom.min[a];
         let hi_edge = geom.max[a];

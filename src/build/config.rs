@@ -22,7 +22,10 @@ pub struct BuildConfig {
     /// `C_isect` = 1.5).
     pub cost: CostModel,
     /// Fraction of the split cost waived when one side is empty, as in pbrt
-    /// (default 0.5; 0 turns it off; must be in `[0, 1)`).
+    /// (default 0.5; 0 turns it off; must be in `[0, 1)`). It steers which
+    /// plane the fast builder picks; whether a node is split at all is
+    /// decided on costs without it (a node whose only gain is a sliver of
+    /// empty space becomes a leaf). The exact builder uses it for both.
     pub empty_bonus: f32,
     /// Min-max bins per axis in large nodes (default 32; 2 to 4096).
     pub bins: usize,

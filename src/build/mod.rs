@@ -32,6 +32,8 @@ pub use wald_havran::build_exact;
 
 use std::sync::Arc;
 
+use glam::Vec3;
+
 use kdray_runtime::WorkerPool;
 use parking_lot::Mutex;
 
@@ -39,7 +41,7 @@ use crate::geometry::{Aabb, Mesh};
 use crate::kdtree::{KdTree, NodeTree};
 use crate::Error;
 use memory::{reserve_in_tree, Charged, MemoryMeter};
-use prims::PrimBoxes;
+use prims::{Input, PrimBoxes};
 use report::{lap, Clock};
 use split::Params;
 use subtree::{NoSpawn, SharedChunks, Subtree, Workspace, LEFT};
@@ -235,10 +237,21 @@ impl Builder {
         let mut state = self.state.lock();
         let state = &mut *state;
         let bounds = |i: usize| prims.bounds(i);
-        self.build_locked(state, n, &bounds, tree, None)
+        let source = Source {
+            n,
+            bounds: &bounds,
+            tris: None,
+        };
+        self.build_locked(state, source, tree, None)
     }
 
-    /// Build a tree over the triangles of `mesh`.
+    /// Build a tree over the triangles of `mesh`. A triangle whose box
+    /// straddles a split goes only to the children its triangle reaches
+    /// (a conservative separating-axis test, [`triangle_touches_box`]), so
+    /// a mesh's tree holds fewer references than the same boxes given to
+    /// [`Builder::build_prims`].
+    ///
+    /// [`triangle_touches_box`]: crate::geometry::triangle_touches_box
     pub fn build(&self, mesh: &Mesh) -> Result<KdTree, Error> {
         let mut tree = KdTree::empty();
         self.rebuild(mesh, &mut tree)?;
@@ -301,13 +314,12 @@ impl Builder {
                 lap(&mut clock, "triangles", report::PhaseKind::Serial);
             }
         }
-        self.build_locked(
-            state,
+        let source = Source {
             n,
-            &|i| mesh.triangle_bounds(i),
-            &mut tree.topo,
-            clock,
-        )
+            bounds: &|i| mesh.triangle_bounds(i),
+            tris: Some(&tree.triangles),
+        };
+        self.build_locked(state, source, &mut tree.topo, clock)
     }
 
     /// The pool to build `n` primitives on, or `None` to build on the
@@ -329,15 +341,14 @@ impl Builder {
     fn build_locked(
         &self,
         state: &mut State,
-        n: usize,
-        bounds: &(dyn Fn(usize) -> Aabb + Sync),
+        source: Source<'_>,
         out: &mut NodeTree,
         clock: Option<&mut Clock>,
     ) -> Result<(), Error> {
         // The input's boxes (24 bytes a primitive) are the first charge.
         let meter = MemoryMeter::new(self.config.memory_budget);
-        meter.charge(n.saturating_mul(24))?;
-        let result = self.build_metered(state, n, bounds, &meter, out, clock);
+        meter.charge(source.n.saturating_mul(24))?;
+        let result = self.build_metered(state, source, &meter, out, clock);
         if result.is_err() {
             // Never leave a half-built tree behind.
             *out = NodeTree::empty();
@@ -348,12 +359,12 @@ impl Builder {
     fn build_metered(
         &self,
         state: &mut State,
-        n: usize,
-        bounds: &(dyn Fn(usize) -> Aabb + Sync),
+        source: Source<'_>,
         meter: &MemoryMeter,
         out: &mut NodeTree,
         mut clock: Option<&mut Clock>,
     ) -> Result<(), Error> {
+        let Source { n, bounds, tris } = source;
         match self.parallel_pool(state, n)? {
             // Every stage on the workers: bounds, clustering, subtrees, merge.
             Some(pool) => {
@@ -367,7 +378,10 @@ impl Builder {
                     &pool,
                     &self.config,
                     plan,
-                    &state.boxes,
+                    Input {
+                        boxes: &state.boxes,
+                        tris,
+                    },
                     scene,
                     &mut state.parallel,
                     meter,
@@ -382,7 +396,11 @@ impl Builder {
                 let serial = state
                     .serial
                     .get_or_insert_with(|| Box::new(SerialMemory::new()));
-                build_node_tree(&self.config, &state.boxes, scene, serial, meter, out, clock)
+                let input = Input {
+                    boxes: &state.boxes,
+                    tris,
+                };
+                build_node_tree(&self.config, input, scene, serial, meter, out, clock)
             }
         }
     }
@@ -458,17 +476,26 @@ impl State {
     }
 }
 
-/// Build the node tree over `boxes` on one worker into `out`.
+/// What a build reads its primitives from: their count, each one's box,
+/// and for a mesh its triangles.
+#[derive(Clone, Copy)]
+struct Source<'a> {
+    n: usize,
+    bounds: &'a (dyn Fn(usize) -> Aabb + Sync),
+    tris: Option<&'a [[Vec3; 3]]>,
+}
+
+/// Build the node tree over `input` on one worker into `out`.
 fn build_node_tree(
     config: &BuildConfig,
-    boxes: &PrimBoxes,
+    input: Input<'_>,
     scene: Aabb,
     memory: &mut SerialMemory,
     meter: &MemoryMeter,
     out: &mut NodeTree,
     mut clock: Option<&mut Clock>,
 ) -> Result<(), Error> {
-    let n = boxes.len();
+    let n = input.boxes.len();
     if let Some(c) = &mut clock {
         let r = &mut c.report;
         (r.threads, r.planned_threads, r.regions) = (1, 1, 1);
@@ -492,7 +519,7 @@ fn build_node_tree(
     // Every primitive but those with an empty box, which no node refers to.
     let mut root = ws.stacks[LEFT].alloc(n);
     let mut live = 0;
-    for (i, b) in boxes.as_slice().iter().enumerate() {
+    for (i, b) in input.boxes.as_slice().iter().enumerate() {
         if !b.is_empty() {
             ws.stacks[LEFT].get_mut(root)[live] = i as u32;
             live += 1;
@@ -501,7 +528,7 @@ fn build_node_tree(
     ws.stacks[LEFT].shrink(&mut root, live);
     let mut sub = Subtree {
         params: &params,
-        boxes,
+        input,
         ws,
         spawn: NoSpawn,
         node_base: 0,

@@ -21,7 +21,7 @@ use parking_lot::Mutex;
 
 use super::cluster::{bin_slice, choose_planes, Clusters};
 use super::memory::{grow_to, reserve_in_tree, Charged, MemoryMeter};
-use super::prims::{PrimBox, PrimBoxes};
+use super::prims::{Input, PrimBox, PrimBoxes};
 use super::report::{self, lap, Clock, PhaseKind, TaskTime};
 use super::split::Params;
 use super::subtree::{Child, LinkPoint, SharedChunks, Spawn, Subtree, Workspace, LEFT};
@@ -400,7 +400,7 @@ pub(crate) struct Plan {
     pub take_every_offer: bool,
 }
 
-/// Build the node tree over `boxes` (scene box `scene`) with the pool's
+/// Build the node tree over `input` (scene box `scene`) with the pool's
 /// workers into `out`, laid out by `plan`; each phase and task is timed on
 /// `clock` if there is one.
 #[allow(clippy::too_many_arguments)]
@@ -408,13 +408,14 @@ pub(crate) fn build_parallel(
     pool: &WorkerPool,
     config: &BuildConfig,
     plan: Plan,
-    boxes: &PrimBoxes,
+    input: Input<'_>,
     scene: Aabb,
     state: &mut ParallelState,
     meter: &MemoryMeter,
     out: &mut NodeTree,
     mut clock: Option<&mut Clock>,
 ) -> Result<(), Error> {
+    let boxes = input.boxes;
     let n = boxes.len();
     let threads = plan.threads;
     let params = Params::new(config, n);
@@ -556,7 +557,7 @@ pub(crate) fn build_parallel(
         let mut offer_log = Vec::new();
         let mut sub = Subtree {
             params: &params,
-            boxes,
+            input,
             ws,
             spawn: TaskSpawner {
                 ctx,

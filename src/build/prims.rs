@@ -3,7 +3,7 @@
 //! reads a primitive's box loads one half cache line instead of touching six
 //! arrays.
 
-use glam::Vec3A;
+use glam::{Vec3, Vec3A};
 
 use crate::geometry::Aabb;
 
@@ -117,4 +117,16 @@ impl PrimBoxes {
         }
         scene
     }
+}
+
+/// What a build reads of its primitives: their boxes, and for a mesh its
+/// triangles (a reference whose box straddles a split then goes only to
+/// the children its triangle reaches, see
+/// [`straddler_sides`](crate::geometry::straddler_sides)).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Input<'a> {
+    /// Every primitive's box.
+    pub boxes: &'a PrimBoxes,
+    /// The triangles, for a mesh.
+    pub tris: Option<&'a [[Vec3; 3]]>,
 }

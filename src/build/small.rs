@@ -8,7 +8,8 @@
 //! ([`find_split_sweep`](super::sweep::find_split_sweep) and the splitting
 //! pass of `split.rs`): the same candidates in the same order, the same
 //! classification (left when `lo < pos` or lying in the plane, right when
-//! `hi > pos`, on boxes clipped to the cell), the same move of the plane
+//! `hi > pos`, on boxes clipped to the cell, a straddler only where its
+//! triangle reaches), the same move of the plane
 //! into the empty space between the children, and leaves listing their
 //! primitives in increasing order.
 //!
@@ -18,15 +19,16 @@
 //! straddler's end moves to the plane in the left child, after every left
 //! event before the plane (left events all lie at or before it), and its
 //! start moves to the plane in the right child, before every right event
-//! (right events all lie at or after it).
+//! (right events all lie at or after it). A straddler whose triangle
+//! misses one child is clipped the same way in the child it goes to.
 
 use super::prims::PrimBox;
-use super::split::Split;
+use super::split::{Best, Split};
 use super::subtree::{Spawn, Subtree, Workspace};
 use super::sweep::{
     event, event_kind, event_local, event_pos, push_box_events, sweep_axis, END, START,
 };
-use crate::geometry::Aabb;
+use crate::geometry::{straddler_sides, Aabb};
 use crate::kdtree::{Node, MAX_NODE_FIELD};
 use crate::Error;
 use kdray_runtime::Span;
@@ -35,6 +37,9 @@ use kdray_runtime::Span;
 const GOES_LEFT: u8 = 1;
 /// A primitive goes to the right child.
 const GOES_RIGHT: u8 = 2;
+/// A primitive's box straddles the plane: it is clipped to it in the
+/// children it goes to.
+const STRADDLES: u8 = 4;
 
 /// The small-node builder's per-primitive scratch, indexed by a primitive's
 /// place in the list of the small subtree's root (its *local* index), kept
@@ -48,8 +53,10 @@ pub(super) struct SmallScratch {
     hi: Vec<f32>,
     /// Which children each primitive of the node being split goes to.
     side: Vec<u8>,
-    /// The straddlers of the node being split.
-    straddlers: Vec<u32>,
+    /// The straddlers of the node being split that go left, and those that
+    /// go right.
+    clip_left: Vec<u32>,
+    clip_right: Vec<u32>,
     /// A leaf's primitives, to sort.
     leaf: Vec<u32>,
 }
@@ -57,7 +64,12 @@ pub(super) struct SmallScratch {
 impl SmallScratch {
     /// Room for small subtrees of up to `n` primitives without growing.
     pub(super) fn reserve(&mut self, n: usize) {
-        for v in [&mut self.ids, &mut self.straddlers, &mut self.leaf] {
+        for v in [
+            &mut self.ids,
+            &mut self.clip_left,
+            &mut self.clip_right,
+            &mut self.leaf,
+        ] {
             v.clear();
             v.reserve(n);
         }
@@ -76,7 +88,8 @@ impl SmallScratch {
         (self.ids.capacity()
             + self.lo.capacity()
             + self.hi.capacity()
-            + self.straddlers.capacity()
+            + self.clip_left.capacity()
+            + self.clip_right.capacity()
             + self.leaf.capacity())
             * 4
             + self.side.capacity()
@@ -112,7 +125,7 @@ impl<S: Spawn> Subtree<'_, S> {
         dup: f32,
     ) -> Result<(), Error> {
         let n = span.len();
-        let boxes = self.boxes.as_slice();
+        let boxes = self.input.boxes.as_slice();
         let Workspace {
             stacks,
             events,
@@ -162,7 +175,7 @@ impl<S: Spawn> Subtree<'_, S> {
         }
         // The sweep, over the lists as they are.
         let inv_area = 1.0 / cell.surface_area();
-        let mut split = Split::INVALID;
+        let mut split = Best::NONE;
         {
             let lists = self.ws.events.get(ev.span);
             for a in 0..3 {
@@ -177,9 +190,9 @@ impl<S: Spawn> Subtree<'_, S> {
                 );
             }
         }
-        if !split.is_valid() || split.cost >= params.leaf_cost(n) {
+        let Some(split) = split.choose(params, n) else {
             return self.small_leaf(&ev);
-        }
+        };
         let (axis, mut pos) = (split.axis, split.pos);
         // Classify: each primitive's bounds on the split axis, then its
         // sides, the children's counts and the gap between them.
@@ -196,26 +209,40 @@ impl<S: Spawn> Subtree<'_, S> {
         }
         let (mut nl, mut nr) = (0usize, 0usize);
         let (mut left_top, mut right_bottom) = (f32::NEG_INFINITY, f32::INFINITY);
-        small.straddlers.clear();
+        small.clip_left.clear();
+        small.clip_right.clear();
         for &e in axis_events {
             if event_kind(e) == END {
                 continue;
             }
             let l = event_local(e);
             let (lo, hi) = (small.lo[l as usize], small.hi[l as usize]);
-            let left = lo < pos || (lo == pos && hi == pos);
-            let right = hi > pos;
-            small.side[l as usize] = (u8::from(left) * GOES_LEFT) | (u8::from(right) * GOES_RIGHT);
+            let mut left = lo < pos || (lo == pos && hi == pos);
+            let mut right = hi > pos;
+            let straddles = left && right;
+            // A straddler goes only where its triangle reaches.
+            if straddles {
+                if let Some(tris) = self.input.tris {
+                    let tri = &tris[small.ids[l as usize] as usize];
+                    (left, right) = straddler_sides(tri, &cell, axis, split.pos);
+                }
+            }
+            small.side[l as usize] = (u8::from(left) * GOES_LEFT)
+                | (u8::from(right) * GOES_RIGHT)
+                | (u8::from(straddles) * STRADDLES);
             if left {
                 nl += 1;
                 left_top = left_top.max(hi.min(pos));
+                if straddles {
+                    small.clip_left.push(l);
+                }
             }
             if right {
                 nr += 1;
                 right_bottom = right_bottom.min(lo.max(pos));
-            }
-            if left && right {
-                small.straddlers.push(l);
+                if straddles {
+                    small.clip_right.push(l);
+                }
             }
         }
         // A split that takes the path's reference growth past the bound
@@ -239,14 +266,18 @@ impl<S: Spawn> Subtree<'_, S> {
                 pos = best.pos;
             }
         }
-        // The children's lists: a child that gets every primitive gets the
-        // node's lists as they are (no box reaches the plane then), the
-        // other none. Else both in one span, left half then right half.
+        // The children's lists: a child that gets every primitive, none of
+        // them clipped, gets the node's lists as they are, the other none.
+        // Else both in one span, left half then right half.
         let none = Events {
             span: Span::default(),
             len: [0; 3],
         };
-        let children = (nl > 0 && nr > 0).then(|| events.alloc(2 * ev.span.len()));
+        let whole = (nl == 0 || nr == 0)
+            && nl + nr == n
+            && small.clip_left.is_empty()
+            && small.clip_right.is_empty();
+        let children = (!whole).then(|| events.alloc(2 * ev.span.len()));
         let (left_ev, right_ev) = match children {
             None if nl == 0 => (none, ev),
             None => (ev, none),
@@ -316,7 +347,8 @@ impl<S: Spawn> Subtree<'_, S> {
 }
 
 /// Write the children's lists of a node split at `pos` on `axis` (every
-/// primitive's side in `small.side`, the straddlers in `small.straddlers`)
+/// primitive's side in `small.side`, the straddlers going each way in
+/// `small.clip_left` and `small.clip_right`)
 /// from the node's lists `parent` (laid out as `ev` says) into `left` and
 /// `right`; returns the lengths of the children's three lists.
 fn split_events(
@@ -335,20 +367,20 @@ fn split_events(
         let (l_start, r_start) = (l_at, r_at);
         if a == axis {
             // Right: the straddlers start at the plane, before the rest.
-            for &l in &small.straddlers {
+            for &l in &small.clip_right {
                 right[r_at] = event(pos, START, l);
                 r_at += 1;
             }
             // Left: the straddlers end at the plane, after every left event
             // before it.
-            let mut ends_due = !small.straddlers.is_empty();
+            let mut ends_due = !small.clip_left.is_empty();
             for &e in list {
                 let side = small.side[event_local(e) as usize];
-                let both = side == GOES_LEFT | GOES_RIGHT;
+                let straddles = side & STRADDLES != 0;
                 let kind = event_kind(e);
-                if side & GOES_LEFT != 0 && !(both && kind == END) {
+                if side & GOES_LEFT != 0 && !(straddles && kind == END) {
                     if ends_due && event_pos(e) >= pos {
-                        for &s in &small.straddlers {
+                        for &s in &small.clip_left {
                             left[l_at] = event(pos, END, s);
                             l_at += 1;
                         }
@@ -357,13 +389,13 @@ fn split_events(
                     left[l_at] = e;
                     l_at += 1;
                 }
-                if side & GOES_RIGHT != 0 && !(both && kind == START) {
+                if side & GOES_RIGHT != 0 && !(straddles && kind == START) {
                     right[r_at] = e;
                     r_at += 1;
                 }
             }
             if ends_due {
-                for &s in &small.straddlers {
+                for &s in &small.clip_left {
                     left[l_at] = event(pos, END, s);
                     l_at += 1;
                 }

@@ -12,8 +12,8 @@
 //! references it, which is what exact traversal needs.
 
 use super::config::BuildConfig;
-use super::prims::{PrimBox, PrimBoxes};
-use crate::geometry::{Aabb, CostModel};
+use super::prims::{Input, PrimBox};
+use crate::geometry::{straddler_sides, Aabb, CostModel};
 
 /// A candidate plane and its SAH cost. An invalid split has infinite cost.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -24,6 +24,8 @@ pub(super) struct Split {
     pub pos: f32,
     /// SAH cost of splitting there.
     pub cost: f32,
+    /// One side is empty: `cost` has the empty-space bonus.
+    pub empty: bool,
 }
 
 impl Split {
@@ -32,6 +34,7 @@ impl Split {
         axis: 0,
         pos: 0.0,
         cost: f32::INFINITY,
+        empty: false,
     };
 
     /// True when this is a real candidate.
@@ -45,6 +48,67 @@ impl Split {
     pub(super) fn keep_better(&mut self, other: Split) {
         if other.cost < self.cost {
             *self = other;
+        }
+    }
+}
+
+/// The best candidates of a node: the cheapest, and the cheapest with
+/// primitives on both sides. The empty-space bonus makes the best plane
+/// an empty cut in almost every node with empty space around its
+/// geometry, however thin; whether to split at all is decided on the
+/// costs without the bonus, so that a node whose only gain is a sliver of
+/// empty space becomes a leaf (before the depth bound stops it).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Best {
+    /// The cheapest candidate, bonus included.
+    pub any: Split,
+    /// The cheapest candidate with no empty side.
+    pub full: Split,
+}
+
+impl Best {
+    /// No candidate yet.
+    pub(super) const NONE: Best = Best {
+        any: Split::INVALID,
+        full: Split::INVALID,
+    };
+
+    /// Keep `other` where it is cheaper.
+    #[inline]
+    pub(super) fn keep_better(&mut self, other: Split) {
+        if other.cost < self.any.cost {
+            self.any = other;
+        }
+        if !other.empty && other.cost < self.full.cost {
+            self.full = other;
+        }
+    }
+
+    /// The split to make in a node of `n` primitives, or none for a leaf:
+    /// the cheapest candidate if, without its bonus, it costs less than
+    /// the leaf; else the cheapest with no empty side if that does.
+    #[inline]
+    pub(super) fn choose(&self, params: &Params, n: usize) -> Option<Split> {
+        Self::pick(&self.any, &self.full, params, n)
+            .map(|any| if any { self.any } else { self.full })
+    }
+
+    /// [`Best::choose`] between the cheapest candidate `any` and the
+    /// cheapest with no empty side `full`: `Some(true)` for `any`,
+    /// `Some(false)` for `full`, `None` for a leaf.
+    #[inline]
+    pub(super) fn pick(any: &Split, full: &Split, params: &Params, n: usize) -> Option<bool> {
+        let leaf = params.leaf_cost(n);
+        let unbiased = if any.empty {
+            let t = params.cost.cost_traversal;
+            t + (any.cost - t) / params.empty_factor
+        } else {
+            any.cost
+        };
+        if any.is_valid() && unbiased < leaf {
+            Some(true)
+        } else {
+            (full.is_valid() && full.cost < leaf).then_some(false)
         }
     }
 }
@@ -123,6 +187,7 @@ impl Params {
             axis,
             pos,
             cost: sah_cost(self, cell, inv_area, axis, pos, left, right),
+            empty: left == 0.0 || right == 0.0,
         }
     }
 }
@@ -198,17 +263,18 @@ impl AxisCost {
     /// Keep the plane at `pos` with `left` and `right` primitives in `best`
     /// when it lies strictly inside the cell and costs less.
     #[inline]
-    pub(super) fn keep_better(&self, best: &mut Split, pos: f32, left: usize, right: usize) {
+    pub(super) fn keep_better(&self, best: &mut Best, pos: f32, left: usize, right: usize) {
         if !(pos > self.cmin && pos < self.cmax) {
             return;
         }
         let cost = self.cost(pos, left as f32, right as f32);
-        if cost < best.cost {
-            *best = Split {
+        if cost < best.any.cost || cost < best.full.cost {
+            best.keep_better(Split {
                 axis: self.axis,
                 pos,
                 cost,
-            };
+                empty: left == 0 || right == 0,
+            });
         }
     }
 }
@@ -234,7 +300,7 @@ pub(super) struct Partition {
 /// Then move the plane to the SAH-better end of any empty gap between them.
 pub(super) fn split_prims(
     params: &Params,
-    boxes: &PrimBoxes,
+    input: Input<'_>,
     prims: &[u32],
     cell: &Aabb,
     split: Split,
@@ -243,7 +309,7 @@ pub(super) fn split_prims(
 ) -> Partition {
     let (axis, pos) = (split.axis, split.pos);
     let (left_cell, right_cell) = cell.split(axis, pos);
-    let boxes = boxes.as_slice();
+    let (boxes, tris) = (input.boxes.as_slice(), input.tris);
     let (cell_box, left_box, right_box) = (
         PrimBox::from(*cell),
         PrimBox::from(left_cell),
@@ -256,8 +322,15 @@ pub(super) fn split_prims(
     for &p in prims {
         let b = boxes[p as usize].clip(&cell_box);
         let (lo, hi) = (b.lo[axis], b.hi[axis]);
-        let goes_left = lo < pos || (lo == pos && hi == pos);
-        let goes_right = hi > pos;
+        let mut goes_left = lo < pos || (lo == pos && hi == pos);
+        let mut goes_right = hi > pos;
+        // A straddler goes only where its triangle reaches.
+        if goes_left && goes_right {
+            if let Some(tris) = tris {
+                let tri = &tris[p as usize];
+                (goes_left, goes_right) = straddler_sides(tri, cell, axis, pos);
+            }
+        }
         if goes_left {
             left_out[nl] = p;
             nl += 1;

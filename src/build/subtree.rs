@@ -19,9 +19,9 @@ use kdray_runtime::{ChunkPool, ChunkReserve, ChunkStack, Span};
 
 use super::binning::find_split_binned;
 use super::memory::{grow_to, Charged};
-use super::prims::PrimBoxes;
+use super::prims::Input;
 use super::small::SmallScratch;
-use super::split::{split_prims, Params, Split};
+use super::split::{split_prims, Best, Params};
 use super::sweep::{find_split_sweep, SweepScratch};
 use crate::geometry::Aabb;
 use crate::kdtree::{Node, MAX_NODE_FIELD};
@@ -270,8 +270,8 @@ impl Spawn for NoSpawn {
 pub(super) struct Subtree<'a, S: Spawn> {
     /// Build settings.
     pub params: &'a Params,
-    /// Every primitive's box.
-    pub boxes: &'a PrimBoxes,
+    /// The primitives' boxes (and triangles).
+    pub input: Input<'a>,
     /// The worker's memory.
     pub ws: &'a mut Workspace,
     /// Where right children may go.
@@ -326,7 +326,7 @@ impl<S: Spawn> Subtree<'_, S> {
         }
         // Find the best split, or decide on a leaf.
         let split = if n <= self.params.max_leaf_prims || depth >= self.params.max_depth {
-            Split::INVALID
+            Best::NONE
         } else {
             let Workspace {
                 stacks,
@@ -336,14 +336,14 @@ impl<S: Spawn> Subtree<'_, S> {
             } = &mut *self.ws;
             let prims = stacks[stack].get(span);
             if n <= self.params.sweep_threshold {
-                find_split_sweep(self.params, self.boxes, prims, &cell, sweep)
+                find_split_sweep(self.params, self.input.boxes, prims, &cell, sweep)
             } else {
-                find_split_binned(self.params, self.boxes, prims, &cell, &geom, counts)
+                find_split_binned(self.params, self.input.boxes, prims, &cell, &geom, counts)
             }
         };
-        if !split.is_valid() || split.cost >= self.params.leaf_cost(n) {
+        let Some(split) = split.choose(self.params, n) else {
             return self.leaf(stack, span);
-        }
+        };
         // The splitting pass: children's lists on top of both stacks.
         let mut lspan = self.ws.stacks[LEFT].alloc(n);
         let mut rspan = self.ws.stacks[RIGHT].alloc(n);
@@ -358,7 +358,7 @@ impl<S: Spawn> Subtree<'_, S> {
             };
             split_prims(
                 self.params,
-                self.boxes,
+                self.input,
                 prims,
                 &cell,
                 split,
@@ -379,12 +379,12 @@ impl<S: Spawn> Subtree<'_, S> {
             return self.leaf(stack, span);
         }
         let me = self.push_node(Node::leaf(0, 0))?;
-        // Every primitive goes to a side, so an empty-space cut-off hands
-        // this node's whole list, in order, to its other child: that child
-        // is built on this list and its copy freed at once, so a chain of
+        // An empty-space cut-off that keeps every primitive hands this
+        // node's whole list, in order, to its other child: that child is
+        // built on this list and its copy freed at once, so a chain of
         // cut-offs keeps one list on the stacks, not a copy for each.
-        let all_right = part.left == 0;
-        let all_left = part.right == 0 && !all_right;
+        let all_right = part.left == 0 && part.right == n;
+        let all_left = part.right == 0 && part.left == n && !all_right;
         if all_left || all_right {
             self.ws.stacks[RIGHT].release(rspan);
         }

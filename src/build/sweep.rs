@@ -3,7 +3,7 @@
 //! node of `n` primitives costs `O(n log n)` per axis.
 
 use super::prims::PrimBoxes;
-use super::split::{AxisCost, Params, Split};
+use super::split::{AxisCost, Best, Params};
 use crate::geometry::Aabb;
 
 /// Scratch arrays of the sweep, kept between nodes.
@@ -110,10 +110,10 @@ pub(super) fn find_split_sweep(
     prims: &[u32],
     cell: &Aabb,
     scratch: &mut SweepScratch,
-) -> Split {
+) -> Best {
     let n = prims.len();
     let inv_area = 1.0 / cell.surface_area();
-    let mut best = Split::INVALID;
+    let mut best = Best::NONE;
     let events = &mut scratch.events;
     let boxes = boxes.as_slice();
     for a in 0..3 {
@@ -140,7 +140,7 @@ pub(super) fn sweep_axis(
     a: usize,
     n: usize,
     events: &[u64],
-    best: &mut Split,
+    best: &mut Best,
 ) {
     let (cmin, cmax) = (cell.min[a], cell.max[a]);
     let cost = AxisCost::new(params, cell, inv_area, a);
@@ -174,9 +174,9 @@ pub(super) fn sweep_axis(
 /// The exact best split by brute force, `O(n^2)` per axis: the reference
 /// the sweep is tested against.
 #[cfg(test)]
-fn find_split_sweep_brute(params: &Params, boxes: &PrimBoxes, prims: &[u32], cell: &Aabb) -> Split {
+fn find_split_sweep_brute(params: &Params, boxes: &PrimBoxes, prims: &[u32], cell: &Aabb) -> Best {
     let inv_area = 1.0 / cell.surface_area();
-    let mut best = Split::INVALID;
+    let mut best = Best::NONE;
     for a in 0..3 {
         let clip = |p: u32| {
             let b = boxes.get(p as usize);
@@ -268,7 +268,14 @@ mod tests {
             let mut s = SweepScratch::default();
             let fast = find_split_sweep(&params, &boxes, &prims, &cell, &mut s);
             let slow = find_split_sweep_brute(&params, &boxes, &prims, &cell);
-            assert_eq!(fast.cost, slow.cost, "trial {trial}: {fast:?} vs {slow:?}");
+            assert_eq!(
+                fast.any.cost, slow.any.cost,
+                "trial {trial}: {fast:?} vs {slow:?}"
+            );
+            assert_eq!(
+                fast.full.cost, slow.full.cost,
+                "trial {trial}: {fast:?} vs {slow:?}"
+            );
         }
     }
 }

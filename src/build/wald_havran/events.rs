@@ -5,7 +5,7 @@
 //! sweep per axis counts the primitives on each side of every candidate
 //! plane.
 
-use crate::build::split::{Params, Split};
+use crate::build::split::{Best, Params, Split};
 use crate::geometry::Aabb;
 
 /// Kind of an event that closes a box.
@@ -109,6 +109,30 @@ impl PlaneSplit {
     };
 }
 
+/// The best planes of a node: the cheapest, and the cheapest with
+/// primitives on both sides (see [`Best`](crate::build::split::Best)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct BestPlanes {
+    /// The cheapest, empty-space bonus included.
+    pub any: PlaneSplit,
+    /// The cheapest with no empty side.
+    pub full: PlaneSplit,
+}
+
+impl BestPlanes {
+    /// The plane to split a node of `n` primitives at, or none for a leaf
+    /// (the fast builder's rule, [`Best::choose`](crate::build::split::Best::choose)).
+    pub(super) fn choose(&self, params: &Params, n: usize) -> Option<PlaneSplit> {
+        Best::pick(&self.any.split, &self.full.split, params, n).map(|any| {
+            if any {
+                self.any
+            } else {
+                self.full
+            }
+        })
+    }
+}
+
 /// The best plane over every position strictly inside `cell`, for a node of
 /// `n` primitives: one sweep per axis over its sorted events. At each
 /// position `p` the left count is the primitives whose box starts below `p`
@@ -131,16 +155,23 @@ pub(super) fn find_best_plane(
     cell: &Aabb,
     n: usize,
     events: &[Vec<Event>; 3],
-) -> PlaneSplit {
+) -> BestPlanes {
     let inv_area = 1.0 / cell.surface_area();
-    let mut best = PlaneSplit::INVALID;
+    let mut best = BestPlanes {
+        any: PlaneSplit::INVALID,
+        full: PlaneSplit::INVALID,
+    };
     let mut consider = |axis: usize, pos: f32, left: usize, right: usize, planar_left: bool| {
         let s = params.candidate(cell, inv_area, axis, pos, left as f32, right as f32);
-        if s.cost < best.split.cost {
-            best = PlaneSplit {
-                split: s,
-                planar_left,
-            };
+        let plane = PlaneSplit {
+            split: s,
+            planar_left,
+        };
+        if s.cost < best.any.split.cost {
+            best.any = plane;
+        }
+        if !s.empty && s.cost < best.full.split.cost {
+            best.full = plane;
         }
     };
     for (axis, ev) in events.iter().enumerate() {
@@ -336,7 +367,7 @@ mod tests {
         let cell = Aabb::new(Vec3::ZERO, Vec3::ONE);
         let unit = |x: f32| Aabb::new(Vec3::new(x, 0.0, 0.0), Vec3::new(x + 0.1, 1.0, 1.0));
         let boxes = [unit(0.0), unit(0.05), unit(0.85), unit(0.9)];
-        let best = find_best_plane(&params, &cell, 4, &events_of(&boxes));
+        let best = find_best_plane(&params, &cell, 4, &events_of(&boxes)).any;
         assert_eq!(best.split.axis, 0);
         assert!(best.split.pos >= 0.15 && best.split.pos <= 0.85, "{best:?}");
         // The classification agrees with the sweep's counts.
@@ -353,7 +384,7 @@ mod tests {
         let params = Params::new(&crate::build::BuildConfig::default(), 2);
         let cell = Aabb::new(Vec3::ZERO, Vec3::ONE);
         let flat = Aabb::new(Vec3::new(0.0, 0.0, 1.0), Vec3::ONE);
-        let best = find_best_plane(&params, &cell, 2, &events_of(&[flat, flat]));
+        let best = find_best_plane(&params, &cell, 2, &events_of(&[flat, flat])).any;
         assert_eq!(
             (best.split.axis, best.split.pos),
             (2, 1.0f32.next_down()),

@@ -237,13 +237,13 @@ impl<'a> Worker<'a> {
         let n = work.count;
         // Find the best plane, or decide on a leaf (the fast builder's rules).
         let plane = if n <= self.params.max_leaf_prims || work.depth >= self.params.max_depth {
-            PlaneSplit::INVALID
+            None
         } else {
-            find_best_plane(self.params, &work.cell, n, &work.events)
+            find_best_plane(self.params, &work.cell, n, &work.events).choose(self.params, n)
         };
-        if !plane.split.is_valid() || plane.split.cost >= self.params.leaf_cost(n) {
+        let Some(plane) = plane else {
             return self.leaf(&work);
-        }
+        };
         let Split { axis, pos, .. } = plane.split;
         let (left, right) = match self.split(work, &plane) {
             Ok(children) => children,

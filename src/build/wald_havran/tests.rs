@@ -5,7 +5,7 @@ use glam::Vec3;
 
 use super::build_exact;
 use super::clip_triangle;
-use crate::build::split::{Params, Split};
+use crate::build::split::{Best, Params, Split};
 use crate::build::BuildConfig;
 use crate::generate::{self, Rng};
 use crate::geometry::{Aabb, Mesh};
@@ -43,6 +43,7 @@ impl BruteSah<'_> {
     fn node(&mut self, cell: Aabb, prims: Vec<(u32, Aabb)>, depth: usize) {
         let n = prims.len();
         let mut best = (Split::INVALID, true);
+        let mut full = (Split::INVALID, true);
         if n > self.params.max_leaf_prims && depth < self.params.max_depth {
             let inv_area = 1.0 / cell.surface_area();
             for axis in 0..3 {
@@ -72,6 +73,9 @@ impl BruteSah<'_> {
                     if s.cost < best.0.cost {
                         best = (s, true);
                     }
+                    if !s.empty && s.cost < full.0.cost {
+                        full = (s, true);
+                    }
                     if planar > 0 {
                         let s = self.params.candidate(
                             &cell,
@@ -84,12 +88,16 @@ impl BruteSah<'_> {
                         if s.cost < best.0.cost {
                             best = (s, false);
                         }
+                        if !s.empty && s.cost < full.0.cost {
+                            full = (s, false);
+                        }
                     }
                 }
             }
         }
-        let (split, planar_left) = best;
-        if !split.is_valid() || split.cost >= self.params.leaf_cost(n) {
+        let chosen = Best::pick(&best.0, &full.0, &self.params, n);
+        let (split, planar_left) = if chosen == Some(false) { full } else { best };
+        if chosen.is_none() {
             let offset = self.refs.len() as u32;
             let mut ids: Vec<u32> = prims.iter().map(|&(p, _)| p).collect();
             ids.sort_unstable();
