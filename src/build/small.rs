@@ -48,8 +48,8 @@ const STRADDLES: u8 = 4;
 pub(super) struct SmallScratch {
     /// The primitive of each local index.
     ids: Vec<u32>,
-    /// Bounds on the split axis of the node being split, clipped to its cell.
-    lo: Vec<f32>,
+    /// Upper bounds on the split axis of the node being split, clipped to
+    /// its cell.
     hi: Vec<f32>,
     /// Which children each primitive of the node being split goes to.
     side: Vec<u8>,
@@ -73,10 +73,8 @@ impl SmallScratch {
             v.clear();
             v.reserve(n);
         }
-        for v in [&mut self.lo, &mut self.hi] {
-            if v.len() < n {
-                v.resize(n, 0.0);
-            }
+        if self.hi.len() < n {
+            self.hi.resize(n, 0.0);
         }
         if self.side.len() < n {
             self.side.resize(n, 0);
@@ -86,7 +84,6 @@ impl SmallScratch {
     /// Heap bytes held.
     pub(super) fn capacity_bytes(&self) -> usize {
         (self.ids.capacity()
-            + self.lo.capacity()
             + self.hi.capacity()
             + self.clip_left.capacity()
             + self.clip_right.capacity()
@@ -199,51 +196,54 @@ impl<S: Spawn> Subtree<'_, S> {
         let Workspace { events, small, .. } = &mut *self.ws;
         let lists = events.get(ev.span);
         let axis_events = &lists[ev.axis(axis)];
+        // Each primitive's upper bound: its last event (an end after its
+        // start, or its one planar event); its side cleared.
         for &e in axis_events {
-            let (l, p) = (event_local(e) as usize, event_pos(e));
-            match event_kind(e) {
-                START => small.lo[l] = p,
-                END => small.hi[l] = p,
-                _ => (small.lo[l], small.hi[l]) = (p, p),
-            }
+            let l = event_local(e) as usize;
+            small.hi[l] = event_pos(e);
+            small.side[l] = 0;
         }
+        // Its lower bound is its first event's position. No branch on the
+        // data but for the straddlers.
         let (mut nl, mut nr) = (0usize, 0usize);
         let (mut left_top, mut right_bottom) = (f32::NEG_INFINITY, f32::INFINITY);
         small.clip_left.clear();
         small.clip_right.clear();
         for &e in axis_events {
-            if event_kind(e) == END {
-                continue;
-            }
             let l = event_local(e);
-            let (lo, hi) = (small.lo[l as usize], small.hi[l as usize]);
-            let mut left = lo < pos || (lo == pos && hi == pos);
-            let mut right = hi > pos;
-            let straddles = left && right;
-            // A straddler goes only where its triangle reaches.
+            let first = event_kind(e) != END;
+            let (lo, hi) = (event_pos(e), small.hi[l as usize]);
+            let mut left = first & ((lo < pos) | ((lo == pos) & (hi == pos)));
+            let mut right = first & (hi > pos);
+            let straddles = left & right;
             if straddles {
+                // A straddler goes only where its triangle reaches.
                 if let Some(tris) = self.input.tris {
                     let tri = &tris[small.ids[l as usize] as usize];
                     (left, right) = straddler_sides(tri, &cell, axis, split.pos);
                 }
-            }
-            small.side[l as usize] = (u8::from(left) * GOES_LEFT)
-                | (u8::from(right) * GOES_RIGHT)
-                | (u8::from(straddles) * STRADDLES);
-            if left {
-                nl += 1;
-                left_top = left_top.max(hi.min(pos));
-                if straddles {
+                if left {
                     small.clip_left.push(l);
                 }
-            }
-            if right {
-                nr += 1;
-                right_bottom = right_bottom.min(lo.max(pos));
-                if straddles {
+                if right {
                     small.clip_right.push(l);
                 }
             }
+            small.side[l as usize] |= (u8::from(left) * GOES_LEFT)
+                | (u8::from(right) * GOES_RIGHT)
+                | (u8::from(straddles) * STRADDLES);
+            nl += usize::from(left);
+            nr += usize::from(right);
+            left_top = if left {
+                left_top.max(hi.min(pos))
+            } else {
+                left_top
+            };
+            right_bottom = if right {
+                right_bottom.min(lo.max(pos))
+            } else {
+                right_bottom
+            };
         }
         // A split that takes the path's reference growth past the bound
         // makes a leaf instead.
@@ -401,16 +401,16 @@ fn split_events(
                 }
             }
         } else {
+            // Every event written to both lists, kept where it belongs (no
+            // branch on the side). In bounds: each child has at most the
+            // node's events, and one this event is not kept in at most all
+            // but one of them before it.
             for &e in list {
                 let side = small.side[event_local(e) as usize];
-                if side & GOES_LEFT != 0 {
-                    left[l_at] = e;
-                    l_at += 1;
-                }
-                if side & GOES_RIGHT != 0 {
-                    right[r_at] = e;
-                    r_at += 1;
-                }
+                left[l_at] = e;
+                right[r_at] = e;
+                l_at += usize::from(side & GOES_LEFT != 0);
+                r_at += usize::from(side & GOES_RIGHT != 0);
             }
         }
         l_len[a] = l_at - l_start;

@@ -125,24 +125,29 @@ mod tests {
         tri[0] + (tri[1] - tri[0]) * u + (tri[2] - tri[0]) * v
     }
 
+    /// A random triangle in `[-2, 2]^3`, its box, and a random box there.
+    fn triangle_and_box(seed: &mut u64) -> ([Vec3; 3], Aabb, Aabb) {
+        let mut r = || rng(seed) * 4.0 - 2.0;
+        let tri = [
+            Vec3::new(r(), r(), r()),
+            Vec3::new(r(), r(), r()),
+            Vec3::new(r(), r(), r()),
+        ];
+        let (a, c) = (Vec3::new(r(), r(), r()), Vec3::new(r(), r(), r()));
+        let tb = Aabb::new(
+            tri[0].min(tri[1]).min(tri[2]),
+            tri[0].max(tri[1]).max(tri[2]),
+        );
+        (tri, tb, Aabb::new(a.min(c), a.max(c)))
+    }
+
     #[test]
     fn never_misses_a_triangle_that_reaches_in() {
         let mut seed = 0x9e37_79b9_7f4a_7c15;
         let mut misses = 0;
         for _ in 0..4000 {
-            let mut r = || rng(&mut seed) * 4.0 - 2.0;
-            let tri = [
-                Vec3::new(r(), r(), r()),
-                Vec3::new(r(), r(), r()),
-                Vec3::new(r(), r(), r()),
-            ];
-            let (a, c) = (Vec3::new(r(), r(), r()), Vec3::new(r(), r(), r()));
-            let b = Aabb::new(a.min(c), a.max(c));
+            let (tri, tb, b) = triangle_and_box(&mut seed);
             // The builders ask only about boxes the triangle's box reaches.
-            let tb = Aabb::new(
-                tri[0].min(tri[1]).min(tri[2]),
-                tri[0].max(tri[1]).max(tri[2]),
-            );
             if !(tb.min.cmple(b.max).all() && tb.max.cmpge(b.min).all()) {
                 continue;
             }
@@ -167,18 +172,7 @@ mod tests {
         let mut seed = 0x2545_f491_4f6c_dd1d;
         let mut dropped = 0;
         for trial in 0..4000 {
-            let mut r = || rng(&mut seed) * 4.0 - 2.0;
-            let tri = [
-                Vec3::new(r(), r(), r()),
-                Vec3::new(r(), r(), r()),
-                Vec3::new(r(), r(), r()),
-            ];
-            let tb = Aabb::new(
-                tri[0].min(tri[1]).min(tri[2]),
-                tri[0].max(tri[1]).max(tri[2]),
-            );
-            let (a, c) = (Vec3::new(r(), r(), r()), Vec3::new(r(), r(), r()));
-            let cell = Aabb::new(a.min(c), a.max(c));
+            let (tri, tb, cell) = triangle_and_box(&mut seed);
             let axis = trial % 3;
             // A plane through the part of the triangle's box in the cell.
             let (lo, hi) = (
