@@ -18,6 +18,8 @@
 //!   are kept across frames, so a rebuild after the first frame makes no heap
 //!   allocation; a [`ChunkReserve`] shares pools' chunks between workers, so
 //!   that they follow the work.
+//! - [`prefetch`]: ask for a value's cache line ahead of a loop that will
+//!   read it through an index.
 //!
 //! A fork-join sum over a binary tree of ranges, and a data-parallel sum:
 //!
@@ -64,6 +66,7 @@ mod counting;
 mod error;
 mod latch;
 mod pool;
+mod prefetch;
 mod reentry;
 mod sleep;
 mod tasks;
@@ -72,6 +75,7 @@ pub use arena::{ChunkPool, ChunkReserve, ChunkStack, Span};
 pub use counting::CountingAllocator;
 pub use error::Error;
 pub use pool::WorkerPool;
+pub use prefetch::prefetch;
 pub use tasks::{TaskContext, TaskPool};
 
 use std::ops::Range;

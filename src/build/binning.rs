@@ -10,8 +10,9 @@
 //! floor(log10 N))`, and scales the counts back.
 
 use glam::{BVec3A, Vec3A};
+use kdray_runtime::prefetch;
 
-use super::prims::{PrimBox, PrimBoxes};
+use super::prims::{PrimBox, PrimBoxes, PREFETCH_AHEAD};
 use super::split::{Best, Params};
 use crate::geometry::Aabb;
 
@@ -93,7 +94,11 @@ pub(super) fn find_split_binned(
     // any lies in a face of the cell (for the planes just inside them).
     let mut binned = 0usize;
     let (mut in_min_face, mut in_max_face) = (BVec3A::FALSE, BVec3A::FALSE);
-    for &p in prims.iter().step_by(stride) {
+    let ahead = PREFETCH_AHEAD * stride;
+    for (i, &p) in prims.iter().enumerate().step_by(stride) {
+        if let Some(&q) = prims.get(i + ahead) {
+            prefetch(&boxes[q as usize]);
+        }
         let b = &boxes[p as usize];
         binned += 1;
         let (lo, hi) = (bin(b.lo), bin(b.hi));

@@ -7,6 +7,12 @@ use glam::{Vec3, Vec3A};
 
 use crate::geometry::Aabb;
 
+/// How many references ahead the binning and splitting passes ask for the
+/// box they will read (through the index list, where the hardware
+/// prefetcher cannot guess it): 24 took 5% off a one- and a two-thread
+/// bunny-1M build against none, 8 half as much, 64 no more.
+pub(super) const PREFETCH_AHEAD: usize = 24;
+
 /// One primitive's box: corners as SIMD lanes (the fourth lane unused).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C)]

@@ -11,8 +11,10 @@
 //! primitive inside the cell therefore lies in a closed child cell that
 //! references it, which is what exact traversal needs.
 
+use kdray_runtime::prefetch;
+
 use super::config::BuildConfig;
-use super::prims::{Input, PrimBox};
+use super::prims::{Input, PrimBox, PREFETCH_AHEAD};
 use crate::geometry::{straddler_sides, Aabb, CostModel};
 
 /// A candidate plane and its SAH cost. An invalid split has infinite cost.
@@ -319,7 +321,10 @@ pub(super) fn split_prims(
     let mut left_geom = PrimBox::default();
     let mut right_geom = PrimBox::default();
     // Write both lists and grow both geometry boxes in one pass.
-    for &p in prims {
+    for (i, &p) in prims.iter().enumerate() {
+        if let Some(&q) = prims.get(i + PREFETCH_AHEAD) {
+            prefetch(&boxes[q as usize]);
+        }
         let b = boxes[p as usize].clip(&cell_box);
         let (lo, hi) = (b.lo[axis], b.hi[axis]);
         let mut goes_left = lo < pos || (lo == pos && hi == pos);
