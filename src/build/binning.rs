@@ -84,11 +84,6 @@ pub(super) fn find_split_binned(
     let origin = Vec3A::from(geom.min);
     let top = Vec3A::splat((bins - 1) as f32);
     let bin = |x: Vec3A| ((x - origin) * scale).clamp(Vec3A::ZERO, top).as_uvec3();
-    let (min_counts, max_counts) = counts.split_at_mut(3 * bins);
-    let (min_x, rest) = min_counts.split_at_mut(bins);
-    let (min_y, min_z) = rest.split_at_mut(bins);
-    let (max_x, rest) = max_counts.split_at_mut(bins);
-    let (max_y, max_z) = rest.split_at_mut(bins);
     let (cmin, cmax) = (Vec3A::from(cell.min), Vec3A::from(cell.max));
     // Bin the primitives of this node on all three axes, and note whether
     // any lies in a face of the cell (for the planes just inside them).
@@ -102,12 +97,14 @@ pub(super) fn find_split_binned(
         let b = &boxes[p as usize];
         binned += 1;
         let (lo, hi) = (bin(b.lo), bin(b.hi));
-        min_x[lo.x as usize] += 1;
-        min_y[lo.y as usize] += 1;
-        min_z[lo.z as usize] += 1;
-        max_x[hi.x as usize] += 1;
-        max_y[hi.y as usize] += 1;
-        max_z[hi.z as usize] += 1;
+        // One array, six runs of `bins` counters: minima on x, y, z, then
+        // maxima on x, y, z (one base address for the six increments).
+        counts[lo.x as usize] += 1;
+        counts[bins + lo.y as usize] += 1;
+        counts[2 * bins + lo.z as usize] += 1;
+        counts[3 * bins + hi.x as usize] += 1;
+        counts[4 * bins + hi.y as usize] += 1;
+        counts[5 * bins + hi.z as usize] += 1;
         in_min_face |= b.hi.cmple(cmin);
         in_max_face |= b.lo.cmpge(cmax);
     }
@@ -155,11 +152,8 @@ pub(super) fn find_split_binned(
             continue;
         }
         // SAH at the inner bin boundaries: prefix of min-bins, suffix of max-bins.
-        let (min_bins, max_bins): (&[u32], &[u32]) = match a {
-            0 => (min_x, max_x),
-            1 => (min_y, max_y),
-            _ => (min_z, max_z),
-        };
+        let min_bins = &counts[a * bins..(a + 1) * bins];
+        let max_bins = &counts[(3 + a) * bins..(4 + a) * bins];
         let mut right: u32 = max_bins.iter().sum();
         let mut left: u32 = 0;
         let step = (hi_edge - lo_edge) / bins as f32;
