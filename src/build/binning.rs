@@ -9,7 +9,7 @@
 //! Adaptive skipping bins only every `l`-th primitive, `l = max(1,
 //! floor(log10 N))`, and scales the counts back.
 
-use glam::{BVec3A, Vec3A};
+use glam::Vec3A;
 use kdray_runtime::prefetch;
 
 use super::prims::{PrimBox, PrimBoxes, PREFETCH_AHEAD};
@@ -55,17 +55,28 @@ impl FaceCounts {
     }
 }
 
-/// Find the best split of a node by min-max binning on all three axes.
-/// `counts` is scratch of at least `6 * bins` entries. Returns an invalid
-/// split when no plane lies strictly inside the cell.
-pub(super) fn find_split_binned(
+/// What binning a node found besides its counts: how many primitives it
+/// binned (every `stride`-th), and the least top and greatest bottom corner
+/// of their boxes (whether any lies in a face of a cell).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Binned {
+    binned: usize,
+    min_top: Vec3A,
+    max_bottom: Vec3A,
+}
+
+/// Bin the boxes of `prims` (geometry box `geom`) by min-max binning on all
+/// three axes into `counts` (at least `6 * bins` entries), for
+/// [`best_of_bins`]. The counts depend on the list and its
+/// geometry only, not on the cell, so a cut at an edge of the geometry,
+/// whose child has both, can cost the child's planes from them again.
+pub(super) fn bin_prims(
     params: &Params,
     boxes: &PrimBoxes,
     prims: &[u32],
-    cell: &Aabb,
     geom: &Aabb,
     counts: &mut [u32],
-) -> Best {
+) -> Binned {
     let boxes = boxes.as_slice();
     let bins = params.bins;
     let counts = &mut counts[..6 * bins];
@@ -84,11 +95,8 @@ pub(super) fn find_split_binned(
     let origin = Vec3A::from(geom.min);
     let top = Vec3A::splat((bins - 1) as f32);
     let bin = |x: Vec3A| ((x - origin) * scale).clamp(Vec3A::ZERO, top).as_uvec3();
-    let (cmin, cmax) = (Vec3A::from(cell.min), Vec3A::from(cell.max));
-    // Bin the primitives of this node on all three axes, and note whether
-    // any lies in a face of the cell (for the planes just inside them).
     let mut binned = 0usize;
-    let (mut in_min_face, mut in_max_face) = (BVec3A::FALSE, BVec3A::FALSE);
+    let (mut min_top, mut max_bottom) = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
     let ahead = PREFETCH_AHEAD * stride;
     for (i, &p) in prims.iter().enumerate().step_by(stride) {
         if let Some(&q) = prims.get(i + ahead) {
@@ -105,9 +113,37 @@ pub(super) fn find_split_binned(
         counts[3 * bins + hi.x as usize] += 1;
         counts[4 * bins + hi.y as usize] += 1;
         counts[5 * bins + hi.z as usize] += 1;
-        in_min_face |= b.hi.cmple(cmin);
-        in_max_face |= b.lo.cmpge(cmax);
+        min_top = min_top.min(b.hi);
+        max_bottom = max_bottom.max(b.lo);
     }
+    Binned {
+        binned,
+        min_top,
+        max_bottom,
+    }
+}
+
+/// The best split of a node over the counts `counts` and `binned` that
+/// [`bin_prims`] found for its list `prims` and geometry `geom`, in `cell`.
+/// Returns no valid split when no plane lies strictly inside the cell.
+pub(super) fn best_of_bins(
+    params: &Params,
+    boxes: &PrimBoxes,
+    prims: &[u32],
+    cell: &Aabb,
+    geom: &Aabb,
+    counts: &[u32],
+    binned: &Binned,
+) -> Best {
+    let boxes = boxes.as_slice();
+    let bins = params.bins;
+    let n = prims.len();
+    // Whether any binned box lies in a face of the cell (for the planes
+    // just inside them).
+    let (cmin, cmax) = (Vec3A::from(cell.min), Vec3A::from(cell.max));
+    let in_min_face = binned.min_top.cmple(cmin);
+    let in_max_face = binned.max_bottom.cmpge(cmax);
+    let binned = binned.binned;
     let weight = n as f32 / binned.max(1) as f32;
     let inv_area = 1.0 / cell.surface_area();
     let mut best = Best::NONE;

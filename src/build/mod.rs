@@ -43,7 +43,7 @@ use crate::Error;
 use memory::{reserve_in_tree, Charged, MemoryMeter};
 use prims::{Input, PrimBoxes};
 use report::{lap, Clock};
-use split::Params;
+use split::{Geom, Params};
 use subtree::{NoSpawn, SharedChunks, Subtree, Workspace, LEFT};
 
 /// The fast builder of the paper. It keeps its working memory between
@@ -536,9 +536,10 @@ fn build_node_tree(
         memory: Charged::new(meter, ws_bytes)?,
         visits: 0,
         big_visits: 0,
+        kept_bins: None,
     };
     let task_start = clock.as_ref().map(|c| c.phase_start());
-    sub.build(scene, scene, LEFT, root, 0, 1, 1.0)?;
+    sub.build(scene, Geom::new(scene), LEFT, root, 0, 1, 1.0)?;
     let (visits, big_visits) = (sub.visits, sub.big_visits);
     ws.stacks[LEFT].release(root);
     if let (Some(c), Some(start)) = (&mut clock, task_start) {

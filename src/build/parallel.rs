@@ -23,7 +23,7 @@ use super::cluster::{bin_slice, choose_planes, Clusters};
 use super::memory::{grow_to, reserve_in_tree, Charged, MemoryMeter};
 use super::prims::{Input, PrimBox, PrimBoxes};
 use super::report::{self, lap, Clock, PhaseKind, TaskTime};
-use super::split::Params;
+use super::split::{Geom, Params};
 use super::subtree::{Child, LinkPoint, SharedChunks, Spawn, Subtree, Workspace, LEFT};
 use super::BuildConfig;
 use crate::geometry::{Aabb, Mesh};
@@ -54,7 +54,7 @@ pub(crate) struct Task {
 #[derive(Clone, Copy, Debug, Default)]
 struct Offer {
     cell: Aabb,
-    geom: Aabb,
+    geom: Geom,
     depth: usize,
     heap: u32,
     dup: f32,
@@ -516,15 +516,18 @@ pub(crate) fn build_parallel(
                 let list = ws.stacks[LEFT].get_mut(span);
                 let mut count = 0;
                 let mut geom = PrimBox::default();
+                let mut top = glam::Vec3A::INFINITY;
                 let cell_box = PrimBox::from(cell);
                 for (i, b) in boxes.as_slice().iter().enumerate() {
                     if clusters.contains(j, b.lo[axis], b.hi[axis]) && !b.is_empty() {
                         list[count] = i as u32;
                         count += 1;
-                        geom = geom.union(&b.clip(&cell_box));
+                        let c = b.clip(&cell_box);
+                        geom = geom.union(&c);
+                        top = top.min(c.hi);
                     }
                 }
-                let geom = geom.aabb();
+                let geom = Geom::of(geom, top);
                 let mut span = span;
                 ws.stacks[LEFT].shrink(&mut span, count);
                 // The clustering's reference growth, shared out so that the
@@ -574,6 +577,7 @@ pub(crate) fn build_parallel(
             memory: Charged::resume(meter, ws_bytes),
             visits: 0,
             big_visits: 0,
+            kept_bins: None,
         };
         // A failed build leaves its lists on the stacks, unreleased (the
         // spans it took below this one are still live, so releasing this

@@ -209,6 +209,7 @@ impl<S: Spawn> Subtree<'_, S> {
         let (mut left_top, mut right_bottom) = (f32::NEG_INFINITY, f32::INFINITY);
         small.clip_left.clear();
         small.clip_right.clear();
+        let mut culled = false;
         for &e in axis_events {
             let l = event_local(e);
             let first = event_kind(e) != END;
@@ -221,6 +222,7 @@ impl<S: Spawn> Subtree<'_, S> {
                 if let Some(tris) = self.input.tris {
                     let tri = &tris[small.ids[l as usize] as usize];
                     (left, right) = straddler_sides(tri, &cell, axis, split.pos);
+                    culled |= !(left & right);
                 }
                 if left {
                     small.clip_left.push(l);
@@ -252,10 +254,11 @@ impl<S: Spawn> Subtree<'_, S> {
             return self.small_leaf(&ev);
         }
         // Move the plane into the empty space between the children, to the
-        // end with the lower SAH (as the splitting pass does).
+        // end with the lower SAH (as the splitting pass does, and as it does
+        // not when a straddler went to one side only).
         let gap_lo = if nl > 0 { left_top } else { cell.min[axis] };
         let gap_hi = if nr > 0 { right_bottom } else { cell.max[axis] };
-        if gap_lo < gap_hi {
+        if gap_lo < gap_hi && !culled {
             let mut best = Split::INVALID;
             for cand in [gap_lo, gap_hi, pos] {
                 best.keep_better(

@@ -11,6 +11,7 @@
 //! primitive inside the cell therefore lies in a closed child cell that
 //! references it, which is what exact traversal needs.
 
+use glam::{BVec3A, Vec3A};
 use kdray_runtime::prefetch;
 
 use super::config::BuildConfig;
@@ -281,6 +282,43 @@ impl AxisCost {
     }
 }
 
+/// A node's geometry: the tight box of its primitives' boxes clipped to its
+/// cell, and the axes on which one of them may lie flat in the box's lower
+/// face (a box whose clipped top is the geometry's bottom).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Geom {
+    /// The tight box.
+    pub bounds: Aabb,
+    /// False on an axis where no box lies flat in the lower face.
+    pub flat_min: BVec3A,
+}
+
+/// An empty box, nothing known of flat boxes.
+impl Default for Geom {
+    fn default() -> Geom {
+        Geom::new(Aabb::EMPTY)
+    }
+}
+
+impl Geom {
+    /// A tight box with nothing known of flat boxes.
+    pub(super) fn new(bounds: Aabb) -> Geom {
+        Geom {
+            bounds,
+            flat_min: BVec3A::TRUE,
+        }
+    }
+
+    /// The geometry of the boxes grown into `bounds` whose least top
+    /// corner is `min_top`.
+    pub(super) fn of(bounds: PrimBox, min_top: Vec3A) -> Geom {
+        Geom {
+            bounds: bounds.aabb(),
+            flat_min: min_top.cmpeq(bounds.lo),
+        }
+    }
+}
+
 /// What the splitting pass found.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Partition {
@@ -290,10 +328,35 @@ pub(super) struct Partition {
     pub left: usize,
     /// Primitives written right.
     pub right: usize,
-    /// Tight box of the left primitives clipped to the left cell.
-    pub left_geom: Aabb,
-    /// Tight box of the right primitives clipped to the right cell.
-    pub right_geom: Aabb,
+    /// Geometry of the left primitives clipped to the left cell.
+    pub left_geom: Geom,
+    /// Geometry of the right primitives clipped to the right cell.
+    pub right_geom: Geom,
+}
+
+/// The partition of a node of `n` primitives by `split` when it needs no
+/// splitting pass: a cut at the top of the node's geometry sends every
+/// primitive left (a box there lies in the plane or below it), one at its
+/// bottom every primitive right when no box lies flat there. The pass would
+/// find the same lists (the node's own), the same geometry and the same
+/// plane (no gap lies between the geometry and the cut); `None` otherwise.
+pub(super) fn edge_cut(split: &Split, geom: &Geom, n: usize) -> Option<Partition> {
+    let (axis, pos) = (split.axis, split.pos);
+    let empty = Geom::of(PrimBox::default(), Vec3A::INFINITY);
+    let (left, right, left_geom, right_geom) = if pos == geom.bounds.max[axis] {
+        (n, 0, *geom, empty)
+    } else if pos == geom.bounds.min[axis] && !geom.flat_min.test(axis) {
+        (0, n, empty, *geom)
+    } else {
+        return None;
+    };
+    Some(Partition {
+        pos,
+        left,
+        right,
+        left_geom,
+        right_geom,
+    })
 }
 
 /// The splitting pass: classify `prims` against `split` within `cell`,
@@ -320,6 +383,8 @@ pub(super) fn split_prims(
     let (mut nl, mut nr) = (0usize, 0usize);
     let mut left_geom = PrimBox::default();
     let mut right_geom = PrimBox::default();
+    let (mut left_top, mut right_top) = (Vec3A::INFINITY, Vec3A::INFINITY);
+    let mut culled = false;
     // Write both lists and grow both geometry boxes in one pass.
     for (i, &p) in prims.iter().enumerate() {
         if let Some(&q) = prims.get(i + PREFETCH_AHEAD) {
@@ -334,35 +399,46 @@ pub(super) fn split_prims(
             if let Some(tris) = tris {
                 let tri = &tris[p as usize];
                 (goes_left, goes_right) = straddler_sides(tri, cell, axis, pos);
+                culled |= !(goes_left && goes_right);
             }
         }
         if goes_left {
             left_out[nl] = p;
             nl += 1;
-            left_geom = left_geom.union(&b.clip(&left_box));
+            let c = b.clip(&left_box);
+            left_geom = left_geom.union(&c);
+            left_top = left_top.min(c.hi);
         }
         if goes_right {
             right_out[nr] = p;
             nr += 1;
-            right_geom = right_geom.union(&b.clip(&right_box));
+            let c = b.clip(&right_box);
+            right_geom = right_geom.union(&c);
+            right_top = right_top.min(c.hi);
         }
     }
-    let (left_geom, right_geom) = (left_geom.aabb(), right_geom.aabb());
+    let (left_geom, right_geom) = (
+        Geom::of(left_geom, left_top),
+        Geom::of(right_geom, right_top),
+    );
     // Move the plane into the empty space between the children (any
     // position between the left geometry's top and the right's bottom keeps
-    // both lists valid); take the end with the lower SAH.
+    // both lists valid); take the end with the lower SAH. Not when a
+    // straddler went to one side only: its box reaches past the plane, and
+    // the children's geometry, clipped at the plane, would no longer bound
+    // their boxes in the moved cells.
     let gap_lo = if nl > 0 {
-        left_geom.max[axis]
+        left_geom.bounds.max[axis]
     } else {
         cell.min[axis]
     };
     let gap_hi = if nr > 0 {
-        right_geom.min[axis]
+        right_geom.bounds.min[axis]
     } else {
         cell.max[axis]
     };
     let mut best_pos = pos;
-    if gap_lo < gap_hi {
+    if gap_lo < gap_hi && !culled {
         let inv_area = 1.0 / cell.surface_area();
         let mut best = Split::INVALID;
         for cand in [gap_lo, gap_hi, pos] {

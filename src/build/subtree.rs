@@ -17,11 +17,11 @@ use std::sync::Arc;
 
 use kdray_runtime::{ChunkPool, ChunkReserve, ChunkStack, Span};
 
-use super::binning::find_split_binned;
+use super::binning::{best_of_bins, bin_prims, Binned};
 use super::memory::{grow_to, Charged};
 use super::prims::Input;
 use super::small::SmallScratch;
-use super::split::{split_prims, Best, Params};
+use super::split::{edge_cut, split_prims, Best, Geom, Params};
 use super::sweep::{find_split_sweep, SweepScratch};
 use crate::geometry::Aabb;
 use crate::kdtree::{Node, MAX_NODE_FIELD};
@@ -231,7 +231,7 @@ pub(super) struct Child<'a> {
     /// Its cell.
     pub cell: Aabb,
     /// The tight box of its primitives in the cell.
-    pub geom: Aabb,
+    pub geom: Geom,
     /// Its primitives.
     pub prims: &'a [u32],
     /// Its depth in the whole tree.
@@ -288,6 +288,9 @@ pub(super) struct Subtree<'a, S: Spawn> {
     /// The part of `visits` in nodes of at least
     /// [`BIG_NODE`](super::report::BIG_NODE) references.
     pub big_visits: u64,
+    /// The bins of the node just cut at an edge of its geometry, for its
+    /// child (taken by the next node built, whichever it is).
+    pub kept_bins: Option<Binned>,
 }
 
 /// How many nodes between two checks of the memory budget.
@@ -303,7 +306,7 @@ impl<S: Spawn> Subtree<'_, S> {
     pub(super) fn build(
         &mut self,
         cell: Aabb,
-        geom: Aabb,
+        geom: Geom,
         stack: usize,
         span: Span,
         depth: usize,
@@ -311,6 +314,9 @@ impl<S: Spawn> Subtree<'_, S> {
         dup: f32,
     ) -> Result<(), Error> {
         let n = span.len();
+        // The parent's bins, when this is the child of a cut at an edge of
+        // its geometry: the same list and geometry, so the same counts.
+        let kept = self.kept_bins.take();
         self.visits += n as u64;
         if n >= super::report::BIG_NODE {
             self.big_visits += n as u64;
@@ -325,6 +331,7 @@ impl<S: Spawn> Subtree<'_, S> {
             return self.build_small(cell, stack, span, depth, dup);
         }
         // Find the best split, or decide on a leaf.
+        let mut binned = None;
         let split = if n <= self.params.max_leaf_prims || depth >= self.params.max_depth {
             Best::NONE
         } else {
@@ -338,44 +345,68 @@ impl<S: Spawn> Subtree<'_, S> {
             if n <= self.params.sweep_threshold {
                 find_split_sweep(self.params, self.input.boxes, prims, &cell, sweep)
             } else {
-                find_split_binned(self.params, self.input.boxes, prims, &cell, &geom, counts)
+                let boxes = self.input.boxes;
+                let bins = kept
+                    .unwrap_or_else(|| bin_prims(self.params, boxes, prims, &geom.bounds, counts));
+                binned = Some(bins);
+                best_of_bins(
+                    self.params,
+                    boxes,
+                    prims,
+                    &cell,
+                    &geom.bounds,
+                    counts,
+                    &bins,
+                )
             }
         };
         let Some(split) = split.choose(self.params, n) else {
             return self.leaf(stack, span);
         };
-        // The splitting pass: children's lists on top of both stacks.
-        let mut lspan = self.ws.stacks[LEFT].alloc(n);
-        let mut rspan = self.ws.stacks[RIGHT].alloc(n);
-        let part = {
-            let [left_stack, right_stack] = &mut self.ws.stacks;
-            let (prims, left_out, right_out) = if stack == LEFT {
-                let (prims, left_out) = left_stack.read_write(span, lspan);
-                (prims, left_out, right_stack.get_mut(rspan))
-            } else {
-                let (prims, right_out) = right_stack.read_write(span, rspan);
-                (prims, left_stack.get_mut(lspan), right_out)
-            };
-            split_prims(
-                self.params,
-                self.input,
-                prims,
-                &cell,
-                split,
-                left_out,
-                right_out,
-            )
+        // The splitting pass: children's lists on top of both stacks; none
+        // for a cut at an edge of the geometry, whose child gets this list.
+        let edge = edge_cut(&split, &geom, n);
+        // The child of a cut at an edge is binned already.
+        let keep = if edge.is_some() { binned } else { None };
+        let (part, lists) = match edge {
+            Some(part) => (part, None),
+            None => {
+                let mut lspan = self.ws.stacks[LEFT].alloc(n);
+                let mut rspan = self.ws.stacks[RIGHT].alloc(n);
+                let part = {
+                    let [left_stack, right_stack] = &mut self.ws.stacks;
+                    let (prims, left_out, right_out) = if stack == LEFT {
+                        let (prims, left_out) = left_stack.read_write(span, lspan);
+                        (prims, left_out, right_stack.get_mut(rspan))
+                    } else {
+                        let (prims, right_out) = right_stack.read_write(span, rspan);
+                        (prims, left_stack.get_mut(lspan), right_out)
+                    };
+                    split_prims(
+                        self.params,
+                        self.input,
+                        prims,
+                        &cell,
+                        split,
+                        left_out,
+                        right_out,
+                    )
+                };
+                self.ws.stacks[LEFT].shrink(&mut lspan, part.left);
+                self.ws.stacks[RIGHT].shrink(&mut rspan, part.right);
+                (part, Some((lspan, rspan)))
+            }
         };
-        self.ws.stacks[LEFT].shrink(&mut lspan, part.left);
-        self.ws.stacks[RIGHT].shrink(&mut rspan, part.right);
         // A split that takes the path's reference growth past the bound
         // makes a leaf instead.
         let child_dup = self
             .params
             .grown_duplication(dup, n, part.left + part.right);
         if child_dup > self.params.max_duplication {
-            self.ws.stacks[RIGHT].release(rspan);
-            self.ws.stacks[LEFT].release(lspan);
+            if let Some((lspan, rspan)) = lists {
+                self.ws.stacks[RIGHT].release(rspan);
+                self.ws.stacks[LEFT].release(lspan);
+            }
             return self.leaf(stack, span);
         }
         let me = self.push_node(Node::leaf(0, 0))?;
@@ -385,21 +416,29 @@ impl<S: Spawn> Subtree<'_, S> {
         // cut-offs keeps one list on the stacks, not a copy for each.
         let all_right = part.left == 0 && part.right == n;
         let all_left = part.right == 0 && part.left == n && !all_right;
-        if all_left || all_right {
-            self.ws.stacks[RIGHT].release(rspan);
-        }
-        if all_left {
-            self.ws.stacks[LEFT].release(lspan);
+        // The children's own lists still live, released once built.
+        let (mut lspan, mut rspan) = (None, None);
+        if let Some((l, r)) = lists {
+            if all_left || all_right {
+                self.ws.stacks[RIGHT].release(r);
+            } else {
+                rspan = Some(r);
+            }
+            if all_left {
+                self.ws.stacks[LEFT].release(l);
+            } else {
+                lspan = Some(l);
+            }
         }
         let (left_stack, left_span) = if all_left {
             (stack, span)
         } else {
-            (LEFT, lspan)
+            (LEFT, lspan.unwrap_or_default())
         };
         let (right_stack, right_span) = if all_right {
             (stack, span)
         } else {
-            (RIGHT, rspan)
+            (RIGHT, rspan.unwrap_or_default())
         };
         let (left_cell, right_cell) = cell.split(split.axis, part.pos);
         // Left child first, right child after it (or on another worker).
@@ -407,6 +446,9 @@ impl<S: Spawn> Subtree<'_, S> {
             heap.saturating_mul(2),
             heap.saturating_mul(2).saturating_add(1),
         );
+        if all_left {
+            self.kept_bins = keep;
+        }
         self.build(
             left_cell,
             part.left_geom,
@@ -416,8 +458,8 @@ impl<S: Spawn> Subtree<'_, S> {
             left_heap,
             child_dup,
         )?;
-        if !all_left {
-            self.ws.stacks[LEFT].release(lspan);
+        if let Some(l) = lspan {
+            self.ws.stacks[LEFT].release(l);
         }
         let right = self.local_node_count();
         *self.ws.nodes.get_mut(self.node_base + me) =
@@ -436,6 +478,9 @@ impl<S: Spawn> Subtree<'_, S> {
             dup: child_dup,
         };
         if !self.spawn.try_spawn(&child, at) {
+            if all_right {
+                self.kept_bins = keep;
+            }
             self.build(
                 right_cell,
                 part.right_geom,
@@ -446,8 +491,8 @@ impl<S: Spawn> Subtree<'_, S> {
                 child_dup,
             )?;
         }
-        if !(all_left || all_right) {
-            self.ws.stacks[RIGHT].release(rspan);
+        if let Some(r) = rspan {
+            self.ws.stacks[RIGHT].release(r);
         }
         Ok(())
     }
