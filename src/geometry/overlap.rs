@@ -32,12 +32,24 @@ pub fn triangle_touches_box(tri: &[Vec3; 3], b: &Aabb) -> bool {
 /// [`triangle_touches_box`] on each, less the three edge axes that do not
 /// see `axis` (the edges crossed with `axis` itself project the children
 /// as they project the cell, which the triangle reaches).
+///
+/// A corner of the triangle inside a child answers for it at once (the
+/// triangle certainly reaches it, so the test would say so too); the test
+/// runs only for a child that holds none of the corners.
 #[inline]
 pub fn straddler_sides(tri: &[Vec3; 3], cell: &Aabb, axis: usize, pos: f32) -> (bool, bool) {
     let (left, right) = cell.split(axis, pos);
+    let (lo, hi) = (Vec3A::from(cell.min), Vec3A::from(cell.max));
+    let (mut in_left, mut in_right) = (false, false);
+    for &p in tri {
+        let p = Vec3A::from(p);
+        let in_cell = (p.cmpge(lo) & p.cmple(hi)).all();
+        in_left |= in_cell && p[axis] <= pos;
+        in_right |= in_cell && p[axis] >= pos;
+    }
     (
-        touches(tri, &left, Some(axis)),
-        touches(tri, &right, Some(axis)),
+        in_left || touches(tri, &left, Some(axis)),
+        in_right || touches(tri, &right, Some(axis)),
     )
 }
 
@@ -170,7 +182,7 @@ mod tests {
     #[test]
     fn straddler_sides_never_drop_a_side_the_triangle_reaches() {
         let mut seed = 0x2545_f491_4f6c_dd1d;
-        let mut dropped = 0;
+        let (mut dropped, mut cornered) = (0, 0);
         for trial in 0..4000 {
             let (tri, tb, cell) = triangle_and_box(&mut seed);
             let axis = trial % 3;
@@ -185,9 +197,20 @@ mod tests {
             let pos = lo + (hi - lo) * rng(&mut seed);
             let (l, rt) = straddler_sides(&tri, &cell, axis, pos);
             let (left, right) = cell.split(axis, pos);
-            // No looser than the whole test on each side.
+            // No looser than the whole test on each side, and the corner
+            // shortcut answers as the test would.
             assert!(l || !triangle_touches_box(&tri, &left));
             assert!(rt || !triangle_touches_box(&tri, &right));
+            let tested = (
+                touches(&tri, &left, Some(axis)),
+                touches(&tri, &right, Some(axis)),
+            );
+            assert_eq!((l, rt), tested, "{tri:?} {cell:?} {axis} {pos}");
+            let inside = |b: &Aabb| {
+                tri.iter()
+                    .any(|p| p.cmpge(b.min).all() && p.cmple(b.max).all())
+            };
+            cornered += usize::from(inside(&left)) + usize::from(inside(&right));
             for (reaches, child) in [(l, left), (rt, right)] {
                 if reaches {
                     continue;
@@ -200,6 +223,7 @@ mod tests {
             }
         }
         assert!(dropped > 100, "{dropped}");
+        assert!(cornered > 300, "{cornered}");
     }
 
     #[test]
