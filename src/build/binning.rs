@@ -13,7 +13,7 @@ use glam::Vec3A;
 use kdray_runtime::prefetch;
 
 use super::prims::{PrimBox, PrimBoxes, PREFETCH_AHEAD};
-use super::split::{Best, Params};
+use super::split::{AxisCost, Best, Params};
 use crate::geometry::Aabb;
 
 /// The stride of adaptive skipping for a node of `n` primitives.
@@ -148,14 +148,15 @@ pub(super) fn best_of_bins(
     let inv_area = 1.0 / cell.surface_area();
     let mut best = Best::NONE;
     for a in 0..3 {
+        let cost = AxisCost::new(params, cell, inv_area, a);
         let lo_edge = geom.min[a];
         let hi_edge = geom.max[a];
         // Cut off the empty space on either side of the geometry.
         let flat = hi_edge == lo_edge;
         let left_at_min = if flat { n as f32 } else { 0.0 };
         let right_at_min = if flat { 0.0 } else { n as f32 };
-        best.keep_better(params.candidate(cell, inv_area, a, lo_edge, left_at_min, right_at_min));
-        best.keep_better(params.candidate(cell, inv_area, a, hi_edge, n as f32, 0.0));
+        cost.keep(&mut best, lo_edge, left_at_min, right_at_min);
+        cost.keep(&mut best, hi_edge, n as f32, 0.0);
         // Boxes lying in a face of the cell (a floor under objects, say):
         // the plane one ulp inside the face cuts them off, which no bin
         // boundary can (the exact builder has the same candidates). Their
@@ -164,25 +165,21 @@ pub(super) fn best_of_bins(
         // side and peel the cell one ulp at a time.
         if in_min_face.test(a) {
             let f = FaceCounts::of(boxes, prims, a, cell.min[a], false);
-            best.keep_better(params.candidate(
-                cell,
-                inv_area,
-                a,
+            cost.keep(
+                &mut best,
                 cell.min[a].next_up(),
                 f.reaching as f32,
                 (n - f.lying) as f32,
-            ));
+            );
         }
         if in_max_face.test(a) {
             let f = FaceCounts::of(boxes, prims, a, cell.max[a], true);
-            best.keep_better(params.candidate(
-                cell,
-                inv_area,
-                a,
+            cost.keep(
+                &mut best,
                 cell.max[a].next_down(),
                 (n - f.lying) as f32,
                 f.reaching as f32,
-            ));
+            );
         }
         if flat {
             continue;
@@ -197,14 +194,7 @@ pub(super) fn best_of_bins(
             left += min_bins[i - 1];
             right -= max_bins[i - 1];
             let pos = lo_edge + step * i as f32;
-            best.keep_better(params.candidate(
-                cell,
-                inv_area,
-                a,
-                pos,
-                left as f32 * weight,
-                right as f32 * weight,
-            ));
+            cost.keep(&mut best, pos, left as f32 * weight, right as f32 * weight);
         }
     }
     best

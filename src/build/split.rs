@@ -267,16 +267,23 @@ impl AxisCost {
     /// when it lies strictly inside the cell and costs less.
     #[inline]
     pub(super) fn keep_better(&self, best: &mut Best, pos: f32, left: usize, right: usize) {
+        self.keep(best, pos, left as f32, right as f32);
+    }
+
+    /// [`AxisCost::keep_better`] with counts in `f32` (estimates scaled by
+    /// adaptive skipping): what [`Params::candidate`] gives, kept.
+    #[inline]
+    pub(super) fn keep(&self, best: &mut Best, pos: f32, left: f32, right: f32) {
         if !(pos > self.cmin && pos < self.cmax) {
             return;
         }
-        let cost = self.cost(pos, left as f32, right as f32);
+        let cost = self.cost(pos, left, right);
         if cost < best.any.cost || cost < best.full.cost {
             best.keep_better(Split {
                 axis: self.axis,
                 pos,
                 cost,
-                empty: left == 0 || right == 0,
+                empty: left == 0.0 || right == 0.0,
             });
         }
     }

@@ -18,6 +18,9 @@ pub(super) const END: u64 = 0;
 pub(super) const PLANAR: u64 = 1;
 pub(super) const START: u64 = 2;
 
+/// Bits of a per-kind count in [`sweep_axis`].
+const KIND_BITS: u64 = 21;
+
 /// A `u32` whose order is the order of the float (for non-NaN values, with
 /// -0 taken as +0), so the sweep sorts integers.
 #[inline]
@@ -145,18 +148,21 @@ pub(super) fn sweep_axis(
     let (cmin, cmax) = (cell.min[a], cell.max[a]);
     let cost = AxisCost::new(params, cell, inv_area, a);
     // Sweep the positions in increasing order.
+    // The events at one position are counted by kind in one word, a
+    // field of `KIND_BITS` for each kind: a node of the sweep has at most
+    // `MAX_BINS` primitives, two events each, far fewer than a field holds.
+    debug_assert!(events.len() < 1 << KIND_BITS);
+    let field = |c: u64, kind: u64| ((c >> (kind * KIND_BITS)) & ((1 << KIND_BITS) - 1)) as usize;
     let (mut started, mut ended) = (0usize, 0usize);
     let mut i = 0;
     while i < events.len() {
         let key = events[i] >> 32;
-        let (mut ends, mut planar, mut starts) = (0usize, 0usize, 0usize);
+        let mut c = 0u64;
         while i < events.len() && events[i] >> 32 == key {
-            let kind = event_kind(events[i]);
-            ends += usize::from(kind == END);
-            planar += usize::from(kind == PLANAR);
-            starts += usize::from(kind == START);
+            c += 1 << (event_kind(events[i]) * KIND_BITS);
             i += 1;
         }
+        let (ends, planar, starts) = (field(c, END), field(c, PLANAR), field(c, START));
         let pos = from_order_key(key as u32);
         // Boxes lying in a face of the cell: the plane one ulp inside
         // the face cuts them off (a position on the face cannot).
