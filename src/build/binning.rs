@@ -9,11 +9,11 @@
 //! Adaptive skipping bins only every `l`-th primitive, `l = max(1,
 //! floor(log10 N))`, and scales the counts back.
 
-use glam::Vec3A;
+use glam::{BVec4A, Vec3A, Vec4};
 use kdray_runtime::prefetch;
 
 use super::prims::{PrimBox, PrimBoxes, PREFETCH_AHEAD};
-use super::split::{AxisCost, Best, Params};
+use super::split::{AxisCost, Best, LaneBest, Params};
 use crate::geometry::Aabb;
 
 /// The stride of adaptive skipping for a node of `n` primitives.
@@ -187,17 +187,48 @@ pub(super) fn best_of_bins(
         // SAH at the inner bin boundaries: prefix of min-bins, suffix of max-bins.
         let min_bins = &counts[a * bins..(a + 1) * bins];
         let max_bins = &counts[(3 + a) * bins..(4 + a) * bins];
-        let mut right: u32 = max_bins.iter().sum();
-        let mut left: u32 = 0;
         let step = (hi_edge - lo_edge) / bins as f32;
-        for i in 1..bins {
-            left += min_bins[i - 1];
-            right -= max_bins[i - 1];
-            let pos = lo_edge + step * i as f32;
-            cost.keep(&mut best, pos, left as f32 * weight, right as f32 * weight);
-        }
+        bin_boundaries(&cost, &mut best, min_bins, max_bins, lo_edge, step, weight);
     }
     best
+}
+
+/// Keep the best of the planes between bins `i - 1` and `i` (at `lo_edge +
+/// step * i`, `i` in `1..bins`) in `best`, with the primitives the min-bins
+/// before them and the max-bins after them count, scaled by `weight`: as
+/// [`AxisCost::keep`] on each plane in order would, four planes costed side
+/// by side ([`LaneBest`]).
+fn bin_boundaries(
+    cost: &AxisCost,
+    best: &mut Best,
+    min_bins: &[u32],
+    max_bins: &[u32],
+    lo_edge: f32,
+    step: f32,
+    weight: f32,
+) {
+    let bins = min_bins.len();
+    let mut right: u32 = max_bins.iter().sum();
+    let mut left: u32 = 0;
+    let mut lanes = LaneBest::NONE;
+    let mut i = 1;
+    while i < bins {
+        let m = 4.min(bins - i);
+        let (mut lc, mut rc, mut at) = ([0f32; 4], [0f32; 4], [0f32; 4]);
+        for j in 0..m {
+            left += min_bins[i + j - 1];
+            right -= max_bins[i + j - 1];
+            (lc[j], rc[j]) = (left as f32, right as f32);
+            at[j] = (i + j) as f32;
+        }
+        let at = Vec4::from(at);
+        let pos = Vec4::splat(lo_edge) + Vec4::splat(step) * at;
+        let counts = (Vec4::from(lc) * weight, Vec4::from(rc) * weight);
+        let valid = BVec4A::from([true, m > 1, m > 2, m > 3]);
+        lanes.add(cost, at, pos, counts, valid);
+        i += m;
+    }
+    lanes.keep_in(cost, best);
 }
 
 #[cfg(test)]

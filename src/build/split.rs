@@ -11,7 +11,7 @@
 //! primitive inside the cell therefore lies in a closed child cell that
 //! references it, which is what exact traversal needs.
 
-use glam::{BVec3A, Vec3A};
+use glam::{BVec3A, BVec4A, Vec3A, Vec4};
 use kdray_runtime::prefetch;
 
 use super::config::BuildConfig;
@@ -248,6 +248,18 @@ impl AxisCost {
         }
     }
 
+    /// [`AxisCost::inside`] of four planes.
+    #[inline]
+    pub(super) fn inside4(&self, pos: Vec4) -> BVec4A {
+        pos.cmpgt(Vec4::splat(self.cmin)) & pos.cmplt(Vec4::splat(self.cmax))
+    }
+
+    /// Whether the plane at `pos` lies strictly inside the cell.
+    #[inline]
+    pub(super) fn inside(&self, pos: f32) -> bool {
+        pos > self.cmin && pos < self.cmax
+    }
+
     /// The cost of the plane at `pos` with `left` and `right` primitives.
     #[inline]
     pub(super) fn cost(&self, pos: f32, left: f32, right: f32) -> f32 {
@@ -263,6 +275,32 @@ impl AxisCost {
         self.traversal + self.intersect * factor * (al * left + ar * right) * self.inv_area
     }
 
+    /// [`AxisCost::cost`] of four planes, lane by lane: the same operations
+    /// in the same order, so the same values.
+    #[inline]
+    pub(super) fn cost4(&self, pos: Vec4, left: Vec4, right: Vec4) -> Vec4 {
+        let wl = pos - Vec4::splat(self.cmin);
+        let wr = Vec4::splat(self.cmax) - pos;
+        let (face, ring) = (Vec4::splat(self.face), Vec4::splat(self.ring));
+        let al = 2.0 * (face + ring * wl);
+        let ar = 2.0 * (face + ring * wr);
+        let empty = left.cmpeq(Vec4::ZERO) | right.cmpeq(Vec4::ZERO);
+        let factor = Vec4::select(empty, Vec4::splat(self.empty_factor), Vec4::ONE);
+        Vec4::splat(self.traversal)
+            + Vec4::splat(self.intersect) * factor * (al * left + ar * right) * self.inv_area
+    }
+
+    /// The split at `pos` with `left` and `right` primitives.
+    #[cfg(test)]
+    fn split_at(&self, pos: f32, left: f32, right: f32) -> Split {
+        Split {
+            axis: self.axis,
+            pos,
+            cost: self.cost(pos, left, right),
+            empty: left == 0.0 || right == 0.0,
+        }
+    }
+
     /// Keep the plane at `pos` with `left` and `right` primitives in `best`
     /// when it lies strictly inside the cell and costs less.
     #[inline]
@@ -274,7 +312,7 @@ impl AxisCost {
     /// adaptive skipping): what [`Params::candidate`] gives, kept.
     #[inline]
     pub(super) fn keep(&self, best: &mut Best, pos: f32, left: f32, right: f32) {
-        if !(pos > self.cmin && pos < self.cmax) {
+        if !self.inside(pos) {
             return;
         }
         let cost = self.cost(pos, left, right);
@@ -285,6 +323,93 @@ impl AxisCost {
                 cost,
                 empty: left == 0.0 || right == 0.0,
             });
+        }
+    }
+}
+
+/// The cheapest of planes costed four at a time ([`AxisCost::cost4`]), as
+/// [`Best`] keeps them plane by plane: each lane keeps its cheapest plane
+/// and its cheapest with both sides full, the first of equal costs (planes
+/// come to a lane in order), and [`LaneBest::keep_in`] takes the lanes'
+/// bests in plane order (by `at`, a key that grows with the plane's place
+/// in the pass), the first of equal costs winning. Which is what a
+/// plane-by-plane pass keeps.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct LaneBest {
+    any_cost: Vec4,
+    any_at: Vec4,
+    any_pos: Vec4,
+    any_empty: BVec4A,
+    full_cost: Vec4,
+    full_at: Vec4,
+    full_pos: Vec4,
+}
+
+impl LaneBest {
+    /// No plane yet.
+    pub(super) const NONE: LaneBest = LaneBest {
+        any_cost: Vec4::INFINITY,
+        any_at: Vec4::ZERO,
+        any_pos: Vec4::ZERO,
+        any_empty: BVec4A::FALSE,
+        full_cost: Vec4::INFINITY,
+        full_at: Vec4::ZERO,
+        full_pos: Vec4::ZERO,
+    };
+
+    /// Cost four planes at `pos` with `left` and `right` primitives, of
+    /// order keys `at`, those of `valid` lanes strictly inside the cell.
+    #[inline]
+    pub(super) fn add(
+        &mut self,
+        cost: &AxisCost,
+        at: Vec4,
+        pos: Vec4,
+        (left, right): (Vec4, Vec4),
+        valid: BVec4A,
+    ) {
+        let valid = valid & cost.inside4(pos);
+        let c = Vec4::select(valid, cost.cost4(pos, left, right), Vec4::INFINITY);
+        let empty = left.cmpeq(Vec4::ZERO) | right.cmpeq(Vec4::ZERO);
+        let cheaper = c.cmplt(self.any_cost);
+        self.any_cost = Vec4::select(cheaper, c, self.any_cost);
+        self.any_at = Vec4::select(cheaper, at, self.any_at);
+        self.any_pos = Vec4::select(cheaper, pos, self.any_pos);
+        self.any_empty = (cheaper & empty) | (!cheaper & self.any_empty);
+        let cheaper = c.cmplt(self.full_cost) & !empty;
+        self.full_cost = Vec4::select(cheaper, c, self.full_cost);
+        self.full_at = Vec4::select(cheaper, at, self.full_at);
+        self.full_pos = Vec4::select(cheaper, pos, self.full_pos);
+    }
+
+    /// Keep the cheapest planes on `cost`'s axis in `best`, as if each had
+    /// been offered in order.
+    #[inline]
+    pub(super) fn keep_in(&self, cost: &AxisCost, best: &mut Best) {
+        // The first of the lanes' cheapest planes, in plane order.
+        let first_min = |c: Vec4, at: Vec4, pos: Vec4, empty: BVec4A| {
+            let (c, at) = (c.to_array(), at.to_array());
+            let k = (1..4).fold(0, |k, j| {
+                if c[j] < c[k] || (c[j] == c[k] && at[j] < at[k]) {
+                    j
+                } else {
+                    k
+                }
+            });
+            Split {
+                axis: cost.axis,
+                pos: pos[k],
+                cost: c[k],
+                empty: empty.test(k),
+            }
+        };
+        let any = first_min(self.any_cost, self.any_at, self.any_pos, self.any_empty);
+        if any.cost < best.any.cost {
+            best.any = any;
+        }
+        let full = first_min(self.full_cost, self.full_at, self.full_pos, BVec4A::FALSE);
+        if full.cost < best.full.cost {
+            best.full = full;
         }
     }
 }
@@ -461,5 +586,69 @@ pub(super) fn split_prims(
         right: nr,
         left_geom,
         right_geom,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+
+    /// Four planes at a time keep what one plane at a time keeps, ties,
+    /// empty sides and planes outside the cell included.
+    #[test]
+    fn lanes_keep_what_a_plane_by_plane_pass_keeps() {
+        let params = Params::new(&BuildConfig::default(), 1000);
+        let cell = Aabb::new(Vec3::new(0.0, -1.0, 2.0), Vec3::new(4.0, 3.0, 5.0));
+        let inv_area = 1.0 / cell.surface_area();
+        let mut seed = 0x853c_49e6_748f_ea9bu64;
+        let mut next = move |m: u64| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed % m
+        };
+        let mut kept_full_split = 0;
+        for trial in 0..2000 {
+            let axis = trial % 3;
+            let cost = AxisCost::new(&params, &cell, inv_area, axis);
+            let (lo, hi) = (cell.min[axis], cell.max[axis]);
+            // Coarse planes and counts, so that equal costs are common.
+            let planes: Vec<(f32, f32, f32)> = (0..1 + next(23))
+                .map(|_| {
+                    let pos = lo - 1.0 + (hi - lo + 2.0) * next(9) as f32 / 8.0;
+                    (pos, next(4) as f32, next(4) as f32)
+                })
+                .collect();
+            let mut start = Best::NONE;
+            start.keep_better(cost.split_at(lo + (hi - lo) * 0.5, 3.0, 3.0));
+            if trial % 2 == 0 {
+                start = Best::NONE;
+            }
+            let mut one_by_one = start;
+            for &(pos, l, r) in &planes {
+                cost.keep(&mut one_by_one, pos, l, r);
+            }
+            let mut lanes = LaneBest::NONE;
+            for (i, group) in planes.chunks(4).enumerate() {
+                let lane = |f: fn(&(f32, f32, f32)) -> f32| {
+                    Vec4::from_array(std::array::from_fn(|j| group.get(j).map_or(0.0, f)))
+                };
+                let at = Vec4::from_array(std::array::from_fn(|j| (4 * i + j) as f32));
+                let valid = BVec4A::from(std::array::from_fn(|j| j < group.len()));
+                lanes.add(
+                    &cost,
+                    at,
+                    lane(|p| p.0),
+                    (lane(|p| p.1), lane(|p| p.2)),
+                    valid,
+                );
+            }
+            let mut four_by_four = start;
+            lanes.keep_in(&cost, &mut four_by_four);
+            assert_eq!(four_by_four, one_by_one, "trial {trial}: {planes:?}");
+            kept_full_split += usize::from(one_by_one.full.is_valid());
+        }
+        assert!(kept_full_split > 500, "{kept_full_split}");
     }
 }
