@@ -275,16 +275,16 @@ impl AxisCost {
         self.traversal + self.intersect * factor * (al * left + ar * right) * self.inv_area
     }
 
-    /// [`AxisCost::cost`] of four planes, lane by lane: the same operations
-    /// in the same order, so the same values.
+    /// [`AxisCost::cost`] of four planes, lane by lane (`empty` where a
+    /// side has no primitives): the same operations in the same order, so
+    /// the same values.
     #[inline]
-    pub(super) fn cost4(&self, pos: Vec4, left: Vec4, right: Vec4) -> Vec4 {
+    pub(super) fn cost4(&self, pos: Vec4, (left, right): (Vec4, Vec4), empty: BVec4A) -> Vec4 {
         let wl = pos - Vec4::splat(self.cmin);
         let wr = Vec4::splat(self.cmax) - pos;
         let (face, ring) = (Vec4::splat(self.face), Vec4::splat(self.ring));
         let al = 2.0 * (face + ring * wl);
         let ar = 2.0 * (face + ring * wr);
-        let empty = left.cmpeq(Vec4::ZERO) | right.cmpeq(Vec4::ZERO);
         let factor = Vec4::select(empty, Vec4::splat(self.empty_factor), Vec4::ONE);
         Vec4::splat(self.traversal)
             + Vec4::splat(self.intersect) * factor * (al * left + ar * right) * self.inv_area
@@ -369,8 +369,8 @@ impl LaneBest {
         valid: BVec4A,
     ) {
         let valid = valid & cost.inside4(pos);
-        let c = Vec4::select(valid, cost.cost4(pos, left, right), Vec4::INFINITY);
         let empty = left.cmpeq(Vec4::ZERO) | right.cmpeq(Vec4::ZERO);
+        let c = Vec4::select(valid, cost.cost4(pos, (left, right), empty), Vec4::INFINITY);
         let cheaper = c.cmplt(self.any_cost);
         self.any_cost = Vec4::select(cheaper, c, self.any_cost);
         self.any_at = Vec4::select(cheaper, at, self.any_at);
@@ -474,7 +474,7 @@ pub(super) struct Partition {
 /// plane (no gap lies between the geometry and the cut); `None` otherwise.
 pub(super) fn edge_cut(split: &Split, geom: &Geom, n: usize) -> Option<Partition> {
     let (axis, pos) = (split.axis, split.pos);
-    let empty = Geom::of(PrimBox::default(), Vec3A::INFINITY);
+    let empty = Geom::default();
     let (left, right, left_geom, right_geom) = if pos == geom.bounds.max[axis] {
         (n, 0, *geom, empty)
     } else if pos == geom.bounds.min[axis] && !geom.flat_min.test(axis) {
