@@ -171,16 +171,19 @@ impl Aabb {
     pub fn ray_slabs(&self, origin: Vec3, inv_dir: Vec3) -> Option<(f32, f32)> {
         let mut t0 = f32::NEG_INFINITY;
         let mut t1 = f32::INFINITY;
+        // Arrays, not `Vec3`s: `Vec3`'s index is a branch on the axis.
+        let (lo, hi) = (self.min.to_array(), self.max.to_array());
+        let (origin, inv_dir) = (origin.to_array(), inv_dir.to_array());
         for a in 0..3 {
             let (o, inv) = (origin[a], inv_dir[a]);
             if inv.is_infinite() {
-                if !(o >= self.min[a] && o <= self.max[a]) {
+                if !(o >= lo[a] && o <= hi[a]) {
                     return None;
                 }
                 continue;
             }
-            let ta = (self.min[a] - o) * inv;
-            let tb = (self.max[a] - o) * inv;
+            let ta = (lo[a] - o) * inv;
+            let tb = (hi[a] - o) * inv;
             if ta.is_nan() || tb.is_nan() {
                 return None;
             }

@@ -213,7 +213,11 @@ impl CanonicalRay {
     /// conversion is exact it is the canonical parameter of `t` itself.
     #[inline]
     pub fn last_at_most(&self, t: f32) -> f32 {
-        if self.to_original == 1.0 || t == f32::INFINITY {
+        // With a factor above 1 the least denormal converts to more than
+        // 0, so +0 is the answer for +0: the common `t_min` of unit-length
+        // rays needs no `f64` round trip.
+        let zero_up = t.to_bits() == 0 && self.to_original > 1.0;
+        if self.to_original == 1.0 || t == f32::INFINITY || zero_up {
             return t;
         }
         // Original values below the midpoint of `t` and the next value up

@@ -97,6 +97,7 @@ impl RayShear {
         };
         let mut kx = (kz + 1) % 3;
         let mut ky = (kx + 1) % 3;
+        let d = d.to_array();
         // Keep the winding: swap x and y when z points backwards.
         if d[kz] < 0.0 {
             std::mem::swap(&mut kx, &mut ky);
@@ -117,7 +118,11 @@ impl RayShear {
     #[inline(always)]
     fn relative(&self, p: Vec3) -> [f32; 3] {
         let r = p - self.origin;
-        [r[self.kx], r[self.ky], r[self.kz]]
+        // Indexed loads from an array of four: `& 3` (a no-op, the axes
+        // are below 3) drops the bounds check, and no branch on the axis
+        // is taken, as `Vec3`'s index takes one (a misprediction a vertex).
+        let r = [r.x, r.y, r.z, 0.0];
+        [r[self.kx & 3], r[self.ky & 3], r[self.kz & 3]]
     }
 }
 

@@ -94,15 +94,24 @@ struct Entry {
 }
 
 /// A ray prepared for traversal: inverse direction, the root interval, the
-/// crossing tolerance of each axis and the planes' position slack.
+/// crossing tolerance of each axis and the planes' position slack. The
+/// per-axis values are arrays of four (the fourth unused), indexed by a
+/// node's two axis bits: an indexed load, where `Vec3`'s index is a
+/// three-way branch on the axis that mispredicts from node to node.
 struct Prepared {
-    origin: Vec3,
-    dir: Vec3,
-    inv: Vec3,
+    origin: [f32; 4],
+    dir: [f32; 4],
+    inv: [f32; 4],
     t0: f32,
     t1: f32,
-    tol: Vec3,
+    tol: [f32; 4],
     slack: f32,
+}
+
+/// `v` as four lanes, the fourth zero (see [`Prepared`]).
+#[inline(always)]
+fn lanes(v: Vec3) -> [f32; 4] {
+    [v.x, v.y, v.z, 0.0]
 }
 
 impl NodeTree {
@@ -129,12 +138,12 @@ impl NodeTree {
             return None;
         }
         Some(Prepared {
-            origin: ray.origin,
-            dir: ray.dir,
-            inv,
+            origin: lanes(ray.origin),
+            dir: lanes(ray.dir),
+            inv: lanes(inv),
             t0,
             t1,
-            tol: Vec3::new(axis(0), axis(1), axis(2)),
+            tol: [axis(0), axis(1), axis(2), 0.0],
             slack,
         })
     }
