@@ -76,12 +76,13 @@ impl Ray {
     /// non-zero direction and a non-empty interval. Others miss cleanly.
     #[inline]
     pub fn is_traceable(&self) -> bool {
-        self.origin.is_finite()
-            && self.dir.is_finite()
-            && self.dir != Vec3::ZERO
-            && !self.t_min.is_nan()
-            && !self.t_max.is_nan()
-            && self.t_min < self.t_max
+        // `&`, not `&&`: every ray is checked, and one branch is cheaper
+        // than six. (`t_min < t_max` also fails when either is NaN.)
+        let finite = |v: Vec3| v.x.is_finite() & v.y.is_finite() & v.z.is_finite();
+        finite(self.origin)
+            & finite(self.dir)
+            & (self.dir != Vec3::ZERO)
+            & (self.t_min < self.t_max)
     }
 
     /// The ray that every query traces for this one (see [the ray
@@ -147,6 +148,10 @@ pub struct CanonicalRay {
 /// Direction components below this, after scaling the largest into
 /// `[1, 2)`, are set to zero: `2^-60`.
 const FLUSH_BELOW: f64 = 1.0 / (1u64 << 60) as f64;
+
+/// `2^-125`: a finite `f32` at least this large in size has normal
+/// neighbours (`CanonicalRay::last_at_most`).
+const MIN_EXACT: f32 = f32::from_bits(2 << 23);
 
 impl CanonicalRay {
     /// A canonical ray for slots that hold no ray (the lanes of a packet
@@ -219,6 +224,15 @@ impl CanonicalRay {
         let zero_up = t.to_bits() == 0 && self.to_original > 1.0;
         if self.to_original == 1.0 || t == f32::INFINITY || zero_up {
             return t;
+        }
+        // Where `t` and its canonical parameter `x` (`t` times a power of
+        // two) are both finite and at least `2^-125` in size, `x` converts
+        // back to `t` exactly, and its neighbours to `t`'s (the same
+        // significands, and normal): `x` is the answer.
+        let x = (f64::from(t) / self.to_original) as f32;
+        let normal = |v: f32| v.abs() >= MIN_EXACT && v.abs() < f32::INFINITY;
+        if normal(t) && normal(x) && f64::from(x) * self.to_original == f64::from(t) {
+            return x;
         }
         // Original values below the midpoint of `t` and the next value up
         // round to at most `t`; with -inf and +inf counted as -2^128 and
@@ -298,6 +312,13 @@ mod tests {
             0x7f_ffff,
             0x80_0000,
             0x80_0001,
+            // Around 2^-125 and 2^-124, the edge of `last_at_most`'s
+            // shortcut for a factor of 1/2 or 2.
+            0xff_ffff,
+            0x100_0000,
+            0x100_0001,
+            0x17f_ffff,
+            0x180_0000,
             0x3f80_0000,
             0x7f7f_fffe,
         ] {

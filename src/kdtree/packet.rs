@@ -294,6 +294,56 @@ fn mask_where(f: impl Fn(usize) -> bool) -> u32 {
     m
 }
 
+/// The bit mask of the lanes where `a <= b` (clear where either is NaN, as
+/// `<=` is): `mask_where` with the comparison written as four SSE compares
+/// and sign-bit gathers, which the compiler does not find on its own (it
+/// builds the mask lane by lane).
+#[inline(always)]
+fn mask_le(a: &Lanes, b: &Lanes) -> u32 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_cmple_ps, _mm_movemask_ps, _mm_setr_ps};
+        let mut m = 0u32;
+        for k in (0..N).step_by(4) {
+            // SAFETY: SSE is part of the x86-64 baseline, so every CPU this
+            // code runs on has it; the intrinsics compute on values only
+            // (no memory is read but the arrays, through safe indexing).
+            m |= unsafe {
+                let va = _mm_setr_ps(a[k], a[k + 1], a[k + 2], a[k + 3]);
+                let vb = _mm_setr_ps(b[k], b[k + 1], b[k + 2], b[k + 3]);
+                _mm_movemask_ps(_mm_cmple_ps(va, vb)) as u32
+            } << k;
+        }
+        m
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    mask_where(|i| a[i] <= b[i])
+}
+
+/// The bit mask of the lanes that are true: `mask_where` as one byte
+/// compare and gather (see [`mask_le`]).
+#[inline(always)]
+fn mask_of(b: &[bool; N]) -> u32 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{
+            _mm_cmpgt_epi8, _mm_movemask_epi8, _mm_setr_epi8, _mm_setzero_si128,
+        };
+        let b = b.map(i8::from);
+        // SAFETY: SSE2 is part of the x86-64 baseline (see `mask_le`); the
+        // intrinsics compute on values only.
+        unsafe {
+            let v = _mm_setr_epi8(
+                b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7], b[8], b[9], b[10], b[11], b[12],
+                b[13], b[14], b[15],
+            );
+            _mm_movemask_epi8(_mm_cmpgt_epi8(v, _mm_setzero_si128())) as u32
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    mask_where(|i| b[i])
+}
+
 /// `t0.max(lo)`, as the single-ray traversal narrows an interval, for a `t0`
 /// that is never NaN: `lo` when it is larger, else `t0` (NaN `lo` included).
 /// The two can differ only in the sign of a zero, and interval bounds are
@@ -582,7 +632,7 @@ impl KdTree {
             p.sy[i] = dir[ky][i] / dir[kz][i];
             p.sz[i] = 1.0 / dir[kz][i];
         }
-        p.mask = members & mask_where(|i| hit_box[i]);
+        p.mask = members & mask_of(&hit_box);
         p
     }
 
@@ -606,7 +656,7 @@ impl KdTree {
         };
         loop {
             // Cull the lanes whose interval starts beyond their best hit.
-            let m = cur.mask & mask_where(|i| cur.t0[i] <= best.cull[i]);
+            let m = cur.mask & mask_le(&cur.t0, &best.cull);
             if m != 0 && m.count_ones() <= DIVERGED_LANES {
                 // Too few lanes left for the packet to pay: each goes on alone.
                 for_each_lane(m, |i| self.lane_closest(p, i, &cur, &mut best));
@@ -837,8 +887,8 @@ impl Packet {
             hi[i] = tp + tol[i];
             lo[i] = tp - tol[i];
         }
-        let enter_near = mask_where(|i| cur.t0[i] <= hi[i]);
-        let enter_far = mask_where(|i| lo[i] <= cur.t1[i]);
+        let enter_near = mask_le(&cur.t0, &hi);
+        let enter_far = mask_le(&lo, &cur.t1);
         // Neither holds only through NaN, and then both children are
         // visited over the whole interval: the narrowing below keeps the
         // interval when the bound is NaN.
@@ -952,7 +1002,10 @@ impl Packet {
     /// lane, in the same operations and order as the scalar test.
     #[inline(always)]
     fn triangle_lanes(&self, [p0, p1, p2]: [Vec3; 3]) -> TriangleLanes {
-        let [kx, ky, kz] = self.k;
+        // Indexed loads from arrays of four (`& 3` is a no-op that drops the
+        // bounds check), not `Vec3`'s index, a branch on the axis.
+        let [kx, ky, kz] = self.k.map(|k| k & 3);
+        let [p0, p1, p2] = [p0, p1, p2].map(|p| [p.x, p.y, p.z, 0.0]);
         let (p0x, p0y, p0z) = (p0[kx], p0[ky], p0[kz]);
         let (p1x, p1y, p1z) = (p1[kx], p1[ky], p1[kz]);
         let (p2x, p2y, p2z) = (p2[kx], p2[ky], p2[kz]);
@@ -983,8 +1036,8 @@ impl Packet {
             (out.t[i], out.u[i], out.v[i]) = (h.t, h.u, h.v);
             (hit[i], exact[i]) = (h.hit, h.exact);
         }
-        out.hit = mask_where(|i| hit[i]);
-        out.exact = mask_where(|i| exact[i]);
+        out.hit = mask_of(&hit);
+        out.exact = mask_of(&exact);
         out
     }
 }
