@@ -54,9 +54,10 @@
 //!   fewer than four lanes agree. Camera rays in a 4x4 block almost always
 //!   agree; reflection rays off curved surfaces often do not;
 //! - during traversal, when one lane is left alone in a subtree, it
-//!   finishes that subtree as a single ray (the single-ray step from that
-//!   node and interval, so the answer is unchanged) and the packet goes on
-//!   with the rest of its stack.
+//!   finishes that subtree as a single ray: the single-ray traversal
+//!   itself (traverse.rs), started at that node with the lane's interval
+//!   there, so the answer is unchanged; the packet goes on with the rest
+//!   of its stack.
 //!
 //! ```
 //! use kdray::build::{Builder, BuildConfig};
@@ -86,10 +87,10 @@ use std::mem::MaybeUninit;
 use glam::Vec3;
 
 use super::original_hit;
-use super::traverse::{axis_tolerance, crossing_tolerance, position_slack};
-use super::{KdTree, Node, MAX_DEPTH};
+use super::traverse::{self, axis_tolerance, crossing_tolerance, lanes, position_slack, Prepared};
+use super::{KdTree, MAX_DEPTH};
 use crate::geometry::{
-    intersect_lane, intersect_triangle, CanonicalRay, Hit, Ray, RayShear, TriangleHit,
+    intersect_lane, intersect_triangle, Aabb, CanonicalRay, Hit, Ray, RayShear, TriangleHit,
 };
 
 /// Rays in a packet: a 4x4 block.
@@ -741,75 +742,37 @@ impl KdTree {
     }
 
     /// Closest-hit traversal of the subtree of `from` by lane `i` alone:
-    /// the single-ray traversal (`NodeTree::intersect_with`) from that node
-    /// and the lane's interval there, keeping the lane's best hit. The lane
-    /// visits the subtree's cells in the order and with the intervals the
-    /// single ray would, so the answer stays the single ray's.
+    /// the single-ray traversal itself (`NodeTree::closest_from`) from
+    /// that node and the lane's interval there, keeping the lane's best
+    /// hit. So the lane visits the subtree's cells in the order and with
+    /// the intervals the single ray would, and the answer stays its own.
     #[inline(always)]
     fn lane_closest(&self, p: &Packet, i: usize, from: &Entry, best: &mut Best) {
         let ray = &p.rays[i].ray;
         let shear = p.shear(i);
-        let nodes = &self.topo.nodes;
-        let mut stack = [(0u32, 0.0f32, 0.0f32); MAX_DEPTH + 1];
-        let mut sp = 0;
-        let (mut node, mut t0, mut t1) = (from.node, from.t0[i], from.t1[i]);
-        loop {
-            if t0 <= best.cull[i] {
-                let n = nodes[node as usize];
-                if !n.is_leaf() {
-                    if let Some(far) = p.lane_step(i, node, &n, &mut t0, &mut t1, &mut node) {
-                        stack[sp] = far;
-                        sp += 1;
-                    }
-                    continue;
+        let (prepared, from) = p.lane(i, from, &self.topo.bounds);
+        let mut cull = best.cull[i];
+        self.topo
+            .closest_from(&prepared, from, &mut cull, |prim, cull| {
+                let [a, b, c] = self.triangles[prim as usize];
+                if let Some(h) = intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max) {
+                    best.keep_closer(p, i, prim, h);
+                    *cull = best.cull[i];
                 }
-                for &prim in self.topo.leaf_prims(&n) {
-                    let [a, b, c] = self.triangles[prim as usize];
-                    if let Some(h) = intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max) {
-                        best.keep_closer(p, i, prim, h);
-                    }
-                }
-            }
-            if sp == 0 {
-                return;
-            }
-            sp -= 1;
-            (node, t0, t1) = stack[sp];
-        }
+            });
     }
 
-    /// Any-hit traversal of the subtree of `from` by lane `i` alone (the
-    /// single-ray `NodeTree::occluded_with` from that node).
+    /// Any-hit traversal of the subtree of `from` by lane `i` alone: the
+    /// single-ray `NodeTree::occluded_from` from that node.
     #[inline(always)]
     fn lane_occluded(&self, p: &Packet, i: usize, from: &Entry) -> bool {
         let ray = &p.rays[i].ray;
         let shear = p.shear(i);
-        let nodes = &self.topo.nodes;
-        let mut stack = [(0u32, 0.0f32, 0.0f32); MAX_DEPTH + 1];
-        let mut sp = 0;
-        let (mut node, mut t0, mut t1) = (from.node, from.t0[i], from.t1[i]);
-        loop {
-            let n = nodes[node as usize];
-            if !n.is_leaf() {
-                if let Some(far) = p.lane_step(i, node, &n, &mut t0, &mut t1, &mut node) {
-                    stack[sp] = far;
-                    sp += 1;
-                }
-                continue;
-            }
-            let hit = self.topo.leaf_prims(&n).iter().any(|&prim| {
-                let [a, b, c] = self.triangles[prim as usize];
-                intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max).is_some()
-            });
-            if hit {
-                return true;
-            }
-            if sp == 0 {
-                return false;
-            }
-            sp -= 1;
-            (node, t0, t1) = stack[sp];
-        }
+        let (prepared, from) = p.lane(i, from, &self.topo.bounds);
+        self.topo.occluded_from(&prepared, from, |prim| {
+            let [a, b, c] = self.triangles[prim as usize];
+            intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max).is_some()
+        })
     }
 
     /// Tests triangle `prim` against the lanes of `m` and keeps each lane's
@@ -949,53 +912,29 @@ impl Packet {
         }
     }
 
-    /// One inner node for lane `i` alone: the single-ray `Prepared::step`
-    /// for a direction component that is not zero (packet lanes have none).
-    /// Moves `(node, t0, t1)` to the child to enter and returns the one to
-    /// postpone.
+    /// Lane `i` as the single-ray traversal prepares its ray (`prepare` in
+    /// traverse.rs: the same values, computed by the same operations), and
+    /// the subtree `from` as that lane enters it.
     #[inline(always)]
-    fn lane_step(
-        &self,
-        i: usize,
-        index: u32,
-        n: &Node,
-        t0: &mut f32,
-        t1: &mut f32,
-        node: &mut u32,
-    ) -> Option<(u32, f32, f32)> {
-        let axis = n.axis();
-        let (left, right) = (index + 1, n.right_child());
-        let (near, far) = if self.positive[axis] {
-            (left, right)
-        } else {
-            (right, left)
+    fn lane(&self, i: usize, from: &Entry, bounds: &Aabb) -> (Prepared, traverse::Entry) {
+        let ray = &self.rays[i].ray;
+        let [x, y, z] = [0, 1, 2].map(|a| self.inv[a][i]);
+        let [tx, ty, tz] = [0, 1, 2].map(|a| self.tol[a][i]);
+        let prepared = Prepared {
+            origin: lanes(ray.origin),
+            dir: lanes(ray.dir),
+            inv: [x, y, z, 0.0],
+            t0: self.t0[i],
+            t1: self.t1[i],
+            tol: [tx, ty, tz, 0.0],
+            slack: position_slack(bounds, ray.origin),
         };
-        let tp = (n.split_pos() - self.org[axis][i]) * self.inv[axis][i];
-        let tol = self.tol[axis][i];
-        let (enter_near, enter_far) = (*t0 <= tp + tol, tp - tol <= *t1);
-        match (enter_near, enter_far) {
-            (true, true) => {
-                let postponed = (far, t0.max(tp - tol), *t1);
-                *t1 = t1.min(tp + tol);
-                *node = near;
-                Some(postponed)
-            }
-            (true, false) => {
-                *t1 = t1.min(tp + tol);
-                *node = near;
-                None
-            }
-            (false, true) => {
-                *t0 = t0.max(tp - tol);
-                *node = far;
-                None
-            }
-            // Only through NaN: both children, whole interval.
-            (false, false) => {
-                *node = near;
-                Some((far, *t0, *t1))
-            }
-        }
+        let entry = traverse::Entry {
+            node: from.node,
+            t0: from.t0[i],
+            t1: from.t1[i],
+        };
+        (prepared, entry)
     }
 
     /// The watertight test (`intersect_triangle`) of one triangle on every

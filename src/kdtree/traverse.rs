@@ -86,31 +86,34 @@ pub(super) fn axis_tolerance(tol: f32, slack: f32, inv: f32) -> f32 {
     (slack * inv.abs()).max(tol).min(f32::MAX)
 }
 
+/// A subtree to visit: its node and the ray's interval in its cell.
 #[derive(Clone, Copy, Default)]
-struct Entry {
-    node: u32,
-    t0: f32,
-    t1: f32,
+pub(super) struct Entry {
+    pub node: u32,
+    pub t0: f32,
+    pub t1: f32,
 }
 
 /// A ray prepared for traversal: inverse direction, the root interval, the
 /// crossing tolerance of each axis and the planes' position slack. The
 /// per-axis values are arrays of four (the fourth unused), indexed by a
 /// node's two axis bits: an indexed load, where `Vec3`'s index is a
-/// three-way branch on the axis that mispredicts from node to node.
-struct Prepared {
-    origin: [f32; 4],
-    dir: [f32; 4],
-    inv: [f32; 4],
-    t0: f32,
-    t1: f32,
-    tol: [f32; 4],
-    slack: f32,
+/// three-way branch on the axis that mispredicts from node to node. A
+/// packet lane that goes on alone builds one from its lanes
+/// (packet/lanes.rs), so that it traverses as the single ray does.
+pub(super) struct Prepared {
+    pub origin: [f32; 4],
+    pub dir: [f32; 4],
+    pub inv: [f32; 4],
+    pub t0: f32,
+    pub t1: f32,
+    pub tol: [f32; 4],
+    pub slack: f32,
 }
 
 /// `v` as four lanes, the fourth zero (see [`Prepared`]).
 #[inline(always)]
-fn lanes(v: Vec3) -> [f32; 4] {
+pub(super) fn lanes(v: Vec3) -> [f32; 4] {
     [v.x, v.y, v.z, 0.0]
 }
 
@@ -170,21 +173,46 @@ impl NodeTree {
         let p = self.prepare(&ray.ray)?;
         let mut best: Option<Hit> = None;
         // The canonical parameter beyond which no hit can beat `best`.
-        let mut best_t = f32::INFINITY;
+        let mut cull = f32::INFINITY;
+        let root = Entry {
+            node: 0,
+            t0: p.t0,
+            t1: p.t1,
+        };
+        self.closest_from(&p, root, &mut cull, |prim, cull| {
+            if let Some(h) = test(prim) {
+                if best.is_none_or(|b| h.is_before(&b)) {
+                    *cull = ray.last_at_most(h.t);
+                    best = Some(h);
+                }
+            }
+        });
+        best
+    }
+
+    /// The closest-hit traversal of the subtree of `from`: visits its cells
+    /// front to back, skipping those whose interval starts beyond `cull`,
+    /// and calls `visit(prim, cull)` on each primitive of each leaf, which
+    /// lowers `cull` as it finds hits. Single rays start at the root; a
+    /// packet lane left alone starts where it left the packet.
+    #[inline(always)]
+    pub(super) fn closest_from<F>(&self, p: &Prepared, from: Entry, cull: &mut f32, mut visit: F)
+    where
+        F: FnMut(u32, &mut f32),
+    {
         let mut stack = [Entry::default(); MAX_DEPTH + 1];
         let mut sp = 0usize;
-        let (mut node, mut t0, mut t1) = (0u32, p.t0, p.t1);
+        let Entry {
+            mut node,
+            mut t0,
+            mut t1,
+        } = from;
         loop {
-            if t0 <= best_t {
+            if t0 <= *cull {
                 let n = self.nodes[node as usize];
                 if n.is_leaf() {
                     for &prim in self.leaf_prims(&n) {
-                        if let Some(h) = test(prim) {
-                            if best.is_none_or(|b| h.is_before(&b)) {
-                                best_t = ray.last_at_most(h.t);
-                                best = Some(h);
-                            }
-                        }
+                        visit(prim, cull);
                     }
                 } else {
                     let step = p.step(node, &n, t0, t1);
@@ -197,7 +225,7 @@ impl NodeTree {
                 }
             }
             if sp == 0 {
-                return best;
+                return;
             }
             sp -= 1;
             Entry { node, t0, t1 } = stack[sp];
@@ -218,16 +246,35 @@ impl NodeTree {
 
     /// [`NodeTree::occluded_with`] for a ray already in canonical form.
     #[inline]
-    pub(crate) fn occluded_canonical<F>(&self, ray: &CanonicalRay, mut test: F) -> bool
+    pub(crate) fn occluded_canonical<F>(&self, ray: &CanonicalRay, test: F) -> bool
     where
         F: FnMut(u32) -> bool,
     {
         let Some(p) = self.prepare(&ray.ray) else {
             return false;
         };
+        let root = Entry {
+            node: 0,
+            t0: p.t0,
+            t1: p.t1,
+        };
+        self.occluded_from(&p, root, test)
+    }
+
+    /// The any-hit traversal of the subtree of `from`: true as soon as
+    /// `test(prim)` holds for a primitive of a leaf the ray passes through.
+    #[inline(always)]
+    pub(super) fn occluded_from<F>(&self, p: &Prepared, from: Entry, mut test: F) -> bool
+    where
+        F: FnMut(u32) -> bool,
+    {
         let mut stack = [Entry::default(); MAX_DEPTH + 1];
         let mut sp = 0usize;
-        let (mut node, mut t0, mut t1) = (0u32, p.t0, p.t1);
+        let Entry {
+            mut node,
+            mut t0,
+            mut t1,
+        } = from;
         loop {
             let n = self.nodes[node as usize];
             if n.is_leaf() {
