@@ -1,0 +1,331 @@
+//! Walking the tree with a packet: the shared stack, each inner node's
+//! step for all lanes, and the hand-off of a lone lane to the single-ray
+//! traversal.
+
+use std::mem::MaybeUninit;
+
+use super::lanes::mask_le;
+use super::setup::Packet;
+use super::{for_each_lane, Lanes, DIVERGED_LANES, N};
+use crate::geometry::{intersect_triangle, Hit, TriangleHit};
+use crate::kdtree::{original_hit, KdTree, MAX_DEPTH};
+
+/// A postponed subtree: its lanes' intervals, its node and its lanes.
+#[derive(Clone, Copy)]
+#[repr(C, align(32))]
+pub(super) struct Entry {
+    pub(super) t0: Lanes,
+    pub(super) t1: Lanes,
+    pub(super) node: u32,
+    pub(super) mask: u32,
+}
+
+/// The packet's one stack of postponed subtrees. Its slots stay
+/// uninitialised until pushed: zeroing 9 KiB per packet was a measurable
+/// share of a frame.
+pub(super) struct Stack {
+    entries: [MaybeUninit<Entry>; MAX_DEPTH + 1],
+    len: usize,
+}
+
+impl Stack {
+    #[inline(always)]
+    fn new() -> Stack {
+        Stack {
+            entries: [const { MaybeUninit::uninit() }; MAX_DEPTH + 1],
+            len: 0,
+        }
+    }
+
+    /// Postpones `entry` (panics past `MAX_DEPTH + 1` entries, as the
+    /// single-ray stack does; the validator bounds tree depth).
+    #[inline(always)]
+    fn push(&mut self, entry: Entry) {
+        self.entries[self.len].write(entry);
+        self.len += 1;
+    }
+
+    /// The most recently postponed entry.
+    #[inline(always)]
+    fn pop(&mut self) -> Option<Entry> {
+        self.len = self.len.checked_sub(1)?;
+        // SAFETY: every slot below the old `len` was written by `push`
+        // (which writes slot `len`, then increments it) and has not been
+        // popped since; `Entry` is `Copy`, so reading it out is a copy.
+        Some(unsafe { self.entries[self.len].assume_init_read() })
+    }
+}
+
+/// The best hit of every lane so far (`prim == u32::MAX`: none yet), `t`
+/// in the original ray's units, and the canonical parameter beyond which
+/// nothing beats it (`CanonicalRay::last_at_most`), which culls lanes.
+#[repr(C, align(32))]
+pub(super) struct Best {
+    pub(super) t: Lanes,
+    pub(super) cull: Lanes,
+    pub(super) prim: [u32; N],
+    pub(super) u: Lanes,
+    pub(super) v: Lanes,
+}
+
+impl Best {
+    /// Keeps triangle `prim`'s hit `h` of lane `i` (canonical units) when it
+    /// comes before the lane's best, as `Hit::is_before` orders them.
+    #[inline(always)]
+    pub(super) fn keep_closer(&mut self, p: &Packet, i: usize, prim: u32, h: TriangleHit) {
+        let ray = &p.rays[i];
+        let h = original_hit(ray, prim, h);
+        let current = Hit {
+            t: self.t[i],
+            prim: self.prim[i],
+            u: self.u[i],
+            v: self.v[i],
+        };
+        if self.prim[i] == u32::MAX || h.is_before(&current) {
+            (self.t[i], self.prim[i], self.u[i], self.v[i]) = (h.t, prim, h.u, h.v);
+            self.cull[i] = ray.last_at_most(h.t);
+        }
+    }
+}
+
+/// `t0.max(lo)`, as the single-ray traversal narrows an interval, for a `t0`
+/// that is never NaN: `lo` when it is larger, else `t0` (NaN `lo` included).
+/// The two can differ only in the sign of a zero, and interval bounds are
+/// only ever compared, never multiplied, so no lane's path changes; the
+/// select compiles to one `maxps`, where `f32::max` needs a NaN fix-up.
+#[inline(always)]
+fn narrow_t0(t0: f32, lo: f32) -> f32 {
+    if lo > t0 {
+        lo
+    } else {
+        t0
+    }
+}
+
+/// `t1.min(hi)` for a `t1` that is never NaN; see [`narrow_t0`].
+#[inline(always)]
+fn narrow_t1(t1: f32, hi: f32) -> f32 {
+    if hi < t1 {
+        hi
+    } else {
+        t1
+    }
+}
+
+impl KdTree {
+    /// Closest-hit traversal of a packet, writing the hits of its lanes.
+    #[inline(always)]
+    pub(super) fn intersect_lanes(&self, p: &Packet, hits: &mut [Option<Hit>; N]) {
+        let mut best = Best {
+            t: [f32::INFINITY; N],
+            cull: [f32::INFINITY; N],
+            prim: [u32::MAX; N],
+            u: [0.0; N],
+            v: [0.0; N],
+        };
+        let nodes = &self.topo.nodes;
+        let mut stack = Stack::new();
+        let mut cur = Entry {
+            node: 0,
+            mask: p.mask,
+            t0: p.t0,
+            t1: p.t1,
+        };
+        loop {
+            // Cull the lanes whose interval starts beyond their best hit.
+            let m = cur.mask & mask_le(&cur.t0, &best.cull);
+            if m != 0 && m.count_ones() <= DIVERGED_LANES {
+                // Too few lanes left for the packet to pay: each goes on alone.
+                for_each_lane(m, |i| self.lane_closest(p, i, &cur, &mut best));
+            } else if m != 0 {
+                let n = nodes[cur.node as usize];
+                if !n.is_leaf() {
+                    if let Some(far) = p.step(&mut cur, m, n.axis(), n.split_pos(), n.right_child())
+                    {
+                        stack.push(far);
+                    }
+                    continue;
+                }
+                for &prim in self.topo.leaf_prims(&n) {
+                    self.closest_in_triangle(p, prim, m, &mut best);
+                }
+            }
+            match stack.pop() {
+                Some(next) => cur = next,
+                None => break,
+            }
+        }
+        for_each_lane(p.mask, |i| {
+            if best.prim[i] != u32::MAX {
+                hits[i] = Some(Hit {
+                    t: best.t[i],
+                    prim: best.prim[i],
+                    u: best.u[i],
+                    v: best.v[i],
+                });
+            }
+        });
+    }
+
+    /// Any-hit traversal of a packet: the mask of its occluded lanes.
+    #[inline(always)]
+    pub(super) fn occluded_lanes(&self, p: &Packet) -> u32 {
+        let nodes = &self.topo.nodes;
+        let mut stack = Stack::new();
+        let mut occluded = 0u32;
+        let mut cur = Entry {
+            node: 0,
+            mask: p.mask,
+            t0: p.t0,
+            t1: p.t1,
+        };
+        loop {
+            // A lane that has hit something is done.
+            let m = cur.mask & !occluded;
+            if m != 0 && m.count_ones() <= DIVERGED_LANES {
+                // Too few lanes left for the packet to pay: each goes on alone.
+                for_each_lane(m, |i| {
+                    occluded |= (self.lane_occluded(p, i, &cur) as u32) << i
+                });
+                if occluded == p.mask {
+                    break;
+                }
+            } else if m != 0 {
+                let n = nodes[cur.node as usize];
+                if !n.is_leaf() {
+                    if let Some(far) = p.step(&mut cur, m, n.axis(), n.split_pos(), n.right_child())
+                    {
+                        stack.push(far);
+                    }
+                    continue;
+                }
+                for &prim in self.topo.leaf_prims(&n) {
+                    occluded |= self.any_in_triangle(p, prim, m & !occluded);
+                    if m & !occluded == 0 {
+                        break;
+                    }
+                }
+                if occluded == p.mask {
+                    break;
+                }
+            }
+            match stack.pop() {
+                Some(next) => cur = next,
+                None => break,
+            }
+        }
+        occluded
+    }
+
+    /// Closest-hit traversal of the subtree of `from` by lane `i` alone:
+    /// the single-ray traversal itself (`NodeTree::closest_from`) from
+    /// that node and the lane's interval there, keeping the lane's best
+    /// hit. So the lane visits the subtree's cells in the order and with
+    /// the intervals the single ray would, and the answer stays its own.
+    #[inline(always)]
+    pub(super) fn lane_closest(&self, p: &Packet, i: usize, from: &Entry, best: &mut Best) {
+        let ray = &p.rays[i].ray;
+        let shear = p.shear(i);
+        let (prepared, from) = p.lane(i, from, &self.topo.bounds);
+        let mut cull = best.cull[i];
+        self.topo
+            .closest_from(&prepared, from, &mut cull, |prim, cull| {
+                let [a, b, c] = self.triangles[prim as usize];
+                if let Some(h) = intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max) {
+                    best.keep_closer(p, i, prim, h);
+                    *cull = best.cull[i];
+                }
+            });
+    }
+
+    /// Any-hit traversal of the subtree of `from` by lane `i` alone: the
+    /// single-ray `NodeTree::occluded_from` from that node.
+    #[inline(always)]
+    pub(super) fn lane_occluded(&self, p: &Packet, i: usize, from: &Entry) -> bool {
+        let ray = &p.rays[i].ray;
+        let shear = p.shear(i);
+        let (prepared, from) = p.lane(i, from, &self.topo.bounds);
+        self.topo.occluded_from(&prepared, from, |prim| {
+            let [a, b, c] = self.triangles[prim as usize];
+            intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max).is_some()
+        })
+    }
+}
+
+impl Packet {
+    /// One inner node: narrows `cur` to the near child's lanes and
+    /// intervals (or to the far child's when no lane enters the near one),
+    /// and returns the far child to postpone, if any lane enters both.
+    /// `m` is the lanes of `cur` still active.
+    #[inline(always)]
+    pub(super) fn step(
+        &self,
+        cur: &mut Entry,
+        m: u32,
+        axis: usize,
+        split: f32,
+        right: u32,
+    ) -> Option<Entry> {
+        let (left, right) = (cur.node + 1, right);
+        let (near, far) = if self.positive[axis] {
+            (left, right)
+        } else {
+            (right, left)
+        };
+        let (org, inv, tol) = (&self.org[axis], &self.inv[axis], &self.tol[axis]);
+        // The crossing of each lane, widened by its tolerance; the same
+        // operations as the single-ray `Prepared::step`.
+        let mut hi = [0.0f32; N];
+        let mut lo = [0.0f32; N];
+        for i in 0..N {
+            let tp = (split - org[i]) * inv[i];
+            hi[i] = tp + tol[i];
+            lo[i] = tp - tol[i];
+        }
+        let enter_near = mask_le(&cur.t0, &hi);
+        let enter_far = mask_le(&lo, &cur.t1);
+        // Neither holds only through NaN, and then both children are
+        // visited over the whole interval: the narrowing below keeps the
+        // interval when the bound is NaN.
+        let neither = !(enter_near | enter_far);
+        let near_mask = m & (enter_near | neither);
+        let far_mask = m & (enter_far | neither);
+        match (near_mask != 0, far_mask != 0) {
+            (true, true) => {
+                let mut far_entry = Entry {
+                    node: far,
+                    mask: far_mask,
+                    t0: cur.t0,
+                    t1: cur.t1,
+                };
+                for i in 0..N {
+                    far_entry.t0[i] = narrow_t0(cur.t0[i], lo[i]);
+                    cur.t1[i] = narrow_t1(cur.t1[i], hi[i]);
+                }
+                cur.node = near;
+                cur.mask = near_mask;
+                Some(far_entry)
+            }
+            (true, false) => {
+                for i in 0..N {
+                    cur.t1[i] = narrow_t1(cur.t1[i], hi[i]);
+                }
+                cur.node = near;
+                cur.mask = near_mask;
+                None
+            }
+            (false, true) => {
+                for i in 0..N {
+                    cur.t0[i] = narrow_t0(cur.t0[i], lo[i]);
+                }
+                cur.node = far;
+                cur.mask = far_mask;
+                None
+            }
+            (false, false) => {
+                cur.mask = 0;
+                None
+            }
+        }
+    }
+}
