@@ -299,6 +299,31 @@ impl NodeTree {
     }
 }
 
+/// `t0.max(lo)` for a `t0` that is never NaN: `lo` when it is larger, else
+/// `t0` (NaN `lo` included), the narrowing of an interval at a plane. It
+/// can differ from `f32::max` only in the sign of a zero, and interval
+/// bounds are only ever compared, never multiplied, so no path changes;
+/// the select compiles to one `maxss` (`maxps` in packets, which narrow
+/// with it too), where `f32::max` needs a NaN fix-up.
+#[inline(always)]
+pub(super) fn narrow_t0(t0: f32, lo: f32) -> f32 {
+    if lo > t0 {
+        lo
+    } else {
+        t0
+    }
+}
+
+/// `t1.min(hi)` for a `t1` that is never NaN; see [`narrow_t0`].
+#[inline(always)]
+pub(super) fn narrow_t1(t1: f32, hi: f32) -> f32 {
+    if hi < t1 {
+        hi
+    } else {
+        t1
+    }
+}
+
 /// Where to go from an inner node: the child to enter now and the one to
 /// postpone, if any.
 struct Step {
@@ -349,11 +374,11 @@ impl Prepared {
                 near: Entry {
                     node: near,
                     t0,
-                    t1: t1.min(tp + tol),
+                    t1: narrow_t1(t1, tp + tol),
                 },
                 far: Some(Entry {
                     node: far,
-                    t0: t0.max(tp - tol),
+                    t0: narrow_t0(t0, tp - tol),
                     t1,
                 }),
             },
@@ -361,14 +386,14 @@ impl Prepared {
                 near: Entry {
                     node: near,
                     t0,
-                    t1: t1.min(tp + tol),
+                    t1: narrow_t1(t1, tp + tol),
                 },
                 far: None,
             },
             (false, true) => Step {
                 near: Entry {
                     node: far,
-                    t0: t0.max(tp - tol),
+                    t0: narrow_t0(t0, tp - tol),
                     t1,
                 },
                 far: None,

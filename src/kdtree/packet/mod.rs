@@ -27,10 +27,9 @@
 //! - each lane traces its ray's canonical form (`Ray::canonical`), as the
 //!   single ray does, and converts hits back with the same function;
 //! - the root interval, the crossing tolerance and every plane crossing are
-//!   computed with the same operations; child intervals are narrowed by a
-//!   select that differs from `f32::min`/`max` only in the sign of a zero,
-//!   which no comparison sees (see `narrow_t0`), and a NaN crossing keeps
-//!   the whole interval, as in single-ray traversal;
+//!   computed with the same operations; child intervals are narrowed by
+//!   the same selects (`narrow_t0` and `narrow_t1` in traverse.rs), and a
+//!   NaN crossing keeps the whole interval, as in single-ray traversal;
 //! - a lane visits a child exactly when the single ray would, and in the
 //!   same front-to-back order: the packet's lanes share the sign of every
 //!   direction component, so "near" is the same child for all of them;

@@ -8,6 +8,7 @@ use super::lanes::mask_le;
 use super::setup::Packet;
 use super::{for_each_lane, Lanes, DIVERGED_LANES, N};
 use crate::geometry::{intersect_triangle, Hit, TriangleHit};
+use crate::kdtree::traverse::{narrow_t0, narrow_t1};
 use crate::kdtree::{original_hit, KdTree, MAX_DEPTH};
 
 /// A postponed subtree: its lanes' intervals, its node and its lanes.
@@ -85,30 +86,6 @@ impl Best {
             (self.t[i], self.prim[i], self.u[i], self.v[i]) = (h.t, prim, h.u, h.v);
             self.cull[i] = ray.last_at_most(h.t);
         }
-    }
-}
-
-/// `t0.max(lo)`, as the single-ray traversal narrows an interval, for a `t0`
-/// that is never NaN: `lo` when it is larger, else `t0` (NaN `lo` included).
-/// The two can differ only in the sign of a zero, and interval bounds are
-/// only ever compared, never multiplied, so no lane's path changes; the
-/// select compiles to one `maxps`, where `f32::max` needs a NaN fix-up.
-#[inline(always)]
-fn narrow_t0(t0: f32, lo: f32) -> f32 {
-    if lo > t0 {
-        lo
-    } else {
-        t0
-    }
-}
-
-/// `t1.min(hi)` for a `t1` that is never NaN; see [`narrow_t0`].
-#[inline(always)]
-fn narrow_t1(t1: f32, hi: f32) -> f32 {
-    if hi < t1 {
-        hi
-    } else {
-        t1
     }
 }
 
