@@ -92,6 +92,7 @@
 
 use super::KdTree;
 use crate::geometry::{Hit, Ray};
+use setup::Packet;
 
 mod lanes;
 mod setup;
@@ -269,10 +270,11 @@ impl KdTree {
             hits: [None; N],
             single: 0,
         };
-        let (packet, single) = self.split_packet(rays, mask);
+        let mut p = Packet::EMPTY;
+        let (packed, single) = self.split_packet(rays, mask, &mut p);
         out.single = single;
         for_each_lane(single as u32, |i| out.hits[i] = self.intersect(&rays[i]));
-        if let Some(p) = packet {
+        if packed {
             self.intersect_lanes(&p, &mut out.hits);
         }
         out
@@ -281,12 +283,13 @@ impl KdTree {
     /// The any-hit kernel, inlined into each instruction-set variant.
     #[inline(always)]
     fn occluded_packet_in(&self, rays: &[Ray; N], mask: LaneMask) -> PacketOcclusion {
-        let (packet, single) = self.split_packet(rays, mask);
+        let mut p = Packet::EMPTY;
+        let (packed, single) = self.split_packet(rays, mask, &mut p);
         let mut occluded = 0u32;
         for_each_lane(single as u32, |i| {
             occluded |= (self.occluded(&rays[i]) as u32) << i;
         });
-        if let Some(p) = packet {
+        if packed {
             occluded |= self.occluded_lanes(&p);
         }
         PacketOcclusion {

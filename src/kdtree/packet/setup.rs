@@ -46,39 +46,39 @@ pub(super) struct Packet {
 }
 
 impl KdTree {
-    /// Splits the lanes of `mask` into a packet of agreeing lanes and the
-    /// lanes to trace singly. Untraceable rays, and packet lanes that miss
-    /// the scene box, are in neither: they miss, as single rays would.
+    /// Splits the lanes of `mask` into a packet of agreeing lanes, formed
+    /// in `p` (a [`Packet::EMPTY`]; formed where it is used, as a returned
+    /// packet, 2 KiB, was copied several times), and the lanes to trace
+    /// singly; the flag says whether `p` holds a packet. Untraceable rays,
+    /// and packet lanes that miss the scene box, are in neither: they miss,
+    /// as single rays would.
     #[inline(always)]
     pub(super) fn split_packet(
         &self,
         rays: &[Ray; N],
         mask: LaneMask,
-    ) -> (Option<Packet>, LaneMask) {
+        p: &mut Packet,
+    ) -> (bool, LaneMask) {
         if self.topo.prim_count == 0 {
-            return (None, 0);
+            return (false, 0);
         }
-        // Each lane's ray as single rays trace it (`Ray::canonical`; `None`
-        // for untraceable rays), then as lanes.
-        let mut canonical = [CanonicalRay::PLACEHOLDER; N];
+        // Each lane's ray as single rays trace it (`Ray::canonical`; the
+        // placeholder for untraceable rays), then as lanes.
         let mut traceable = 0u32;
         for_each_lane(mask as u32, |i| {
             if let Some(c) = rays[i].canonical() {
-                canonical[i] = c;
+                p.rays[i] = c;
                 traceable |= 1 << i;
             }
         });
-        let mut org = [[0.0f32; N]; 3];
         let mut dir = [[0.0f32; N]; 3];
-        let mut t_min = [0.0f32; N];
-        let mut t_max = [0.0f32; N];
-        for (i, c) in canonical.iter().enumerate() {
+        for (i, c) in p.rays.iter().enumerate() {
             for a in 0..3 {
-                org[a][i] = c.ray.origin[a];
+                p.org[a][i] = c.ray.origin[a];
                 dir[a][i] = c.ray.dir[a];
             }
-            t_min[i] = c.ray.t_min;
-            t_max[i] = c.ray.t_max;
+            p.t_min[i] = c.ray.t_min;
+            p.t_max[i] = c.ray.t_max;
         }
         // Each lane's key: the sign pattern of its direction and the
         // dominant axis of its shear (`RayShear::new`'s choice, ties
@@ -111,52 +111,29 @@ impl KdTree {
                 |(bk, bc), (k, &c)| if c > bc { (k as u32, c) } else { (bk, bc) },
             );
         if count < MIN_PACKET_LANES {
-            return (None, traceable as LaneMask);
+            return (false, traceable as LaneMask);
         }
         let members = traceable & mask_where(|i| key[i] == best);
         let single = (traceable & !members) as LaneMask;
-        let packet = self.prepare_packet(canonical, members, best, &org, &dir, &t_min, &t_max);
-        (Some(packet), single)
+        self.prepare_packet(p, members, best, &dir);
+        (true, single)
     }
 
     /// The packet of the lanes in `members`, which share `key`: each lane
     /// prepared with the single-ray traversal's operations (`prepare` in
     /// traverse.rs, `Aabb::ray_slabs`, `RayShear::new`).
-    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    pub(super) fn prepare_packet(
-        &self,
-        rays: [CanonicalRay; N],
-        members: u32,
-        key: u32,
-        org: &[Lanes; 3],
-        dir: &[Lanes; 3],
-        t_min: &Lanes,
-        t_max: &Lanes,
-    ) -> Packet {
+    pub(super) fn prepare_packet(&self, p: &mut Packet, members: u32, key: u32, dir: &[Lanes; 3]) {
         let kz = (key >> 3) as usize;
         let (mut kx, mut ky) = ((kz + 1) % 3, (kz + 2) % 3);
         // `RayShear::new` keeps the winding when z points backwards.
         if key & (1 << kz) == 0 {
             std::mem::swap(&mut kx, &mut ky);
         }
-        let mut p = Packet {
-            t0: [0.0; N],
-            t1: [0.0; N],
-            org: *org,
-            inv: [[0.0; N]; 3],
-            tol: [[0.0; N]; 3],
-            t_min: *t_min,
-            t_max: *t_max,
-            org_k: [org[kx], org[ky], org[kz]],
-            sx: [0.0; N],
-            sy: [0.0; N],
-            sz: [0.0; N],
-            rays,
-            mask: 0,
-            k: [kx, ky, kz],
-            positive: [key & 1 != 0, key & 2 != 0, key & 4 != 0],
-        };
+        let (org, t_min, t_max) = (&p.org, &p.t_min, &p.t_max);
+        p.org_k = [org[kx], org[ky], org[kz]];
+        p.k = [kx, ky, kz];
+        p.positive = [key & 1 != 0, key & 2 != 0, key & 4 != 0];
         let (lo, hi) = (self.topo.bounds.min, self.topo.bounds.max);
         let mut hit_box = [false; N];
         for i in 0..N {
@@ -200,11 +177,29 @@ impl KdTree {
             p.sz[i] = 1.0 / dir[kz][i];
         }
         p.mask = members & mask_of(&hit_box);
-        p
     }
 }
 
 impl Packet {
+    /// A packet of no lanes, for [`KdTree::split_packet`] to form.
+    pub(super) const EMPTY: Packet = Packet {
+        t0: [0.0; N],
+        t1: [0.0; N],
+        org: [[0.0; N]; 3],
+        inv: [[0.0; N]; 3],
+        tol: [[0.0; N]; 3],
+        t_min: [0.0; N],
+        t_max: [0.0; N],
+        org_k: [[0.0; N]; 3],
+        sx: [0.0; N],
+        sy: [0.0; N],
+        sz: [0.0; N],
+        rays: [CanonicalRay::PLACEHOLDER; N],
+        mask: 0,
+        k: [0, 1, 2],
+        positive: [false; 3],
+    };
+
     /// The shear of lane `i`, as `RayShear::new` makes it (the packet
     /// computed the same values with the same operations).
     #[inline(always)]
