@@ -9,7 +9,7 @@ use super::setup::Packet;
 use super::{for_each_lane, Lanes, DIVERGED_LANES, N};
 use crate::geometry::{intersect_triangle, Hit, TriangleHit};
 use crate::kdtree::traverse::{narrow_t0, narrow_t1};
-use crate::kdtree::{original_hit, KdTree, MAX_DEPTH};
+use crate::kdtree::{original_hit, KdTree, Node, MAX_DEPTH};
 
 /// A postponed subtree: its lanes' intervals, its node and its lanes.
 #[derive(Clone, Copy)]
@@ -115,14 +115,9 @@ impl KdTree {
                 // Too few lanes left for the packet to pay: each goes on alone.
                 for_each_lane(m, |i| self.lane_closest(p, i, &cur, &mut best));
             } else if m != 0 {
-                let n = nodes[cur.node as usize];
-                if !n.is_leaf() {
-                    if let Some(far) = p.step(&mut cur, m, n.axis(), n.split_pos(), n.right_child())
-                    {
-                        stack.push(far);
-                    }
+                let Some(n) = p.descend(nodes, &mut cur, m, &mut stack) else {
                     continue;
-                }
+                };
                 for &prim in self.topo.leaf_prims(&n) {
                     self.closest_in_triangle(p, prim, m, &mut best);
                 }
@@ -168,14 +163,9 @@ impl KdTree {
                     break;
                 }
             } else if m != 0 {
-                let n = nodes[cur.node as usize];
-                if !n.is_leaf() {
-                    if let Some(far) = p.step(&mut cur, m, n.axis(), n.split_pos(), n.right_child())
-                    {
-                        stack.push(far);
-                    }
+                let Some(n) = p.descend(nodes, &mut cur, m, &mut stack) else {
                     continue;
-                }
+                };
                 for &prim in self.topo.leaf_prims(&n) {
                     occluded |= self.any_in_triangle(p, prim, m & !occluded);
                     if m & !occluded == 0 {
@@ -230,6 +220,20 @@ impl KdTree {
 }
 
 impl Packet {
+    /// At a leaf, the leaf; at an inner node, one step down (see
+    /// [`Packet::step`]) with the far child postponed on `stack`.
+    #[inline(always)]
+    fn descend(&self, nodes: &[Node], cur: &mut Entry, m: u32, stack: &mut Stack) -> Option<Node> {
+        let n = nodes[cur.node as usize];
+        if n.is_leaf() {
+            return Some(n);
+        }
+        if let Some(far) = self.step(cur, m, n.axis(), n.split_pos(), n.right_child()) {
+            stack.push(far);
+        }
+        None
+    }
+
     /// One inner node: narrows `cur` to the near child's lanes and
     /// intervals (or to the far child's when no lane enters the near one),
     /// and returns the far child to postpone, if any lane enters both.
