@@ -1,7 +1,10 @@
 //! A crowd frame after the first makes no heap allocation: new transforms,
 //! the two-level structure's update (top-level rebuild), the flattened
 //! mesh, and tracing. Counted by a global allocator that tallies every
-//! allocation of this test binary, so it holds a single `#[test]`.
+//! allocation of this test binary, so it runs without the test harness
+//! (`harness = false` in Cargo.toml): the harness's own thread allocates
+//! when it gets the core, which on a loaded machine fell inside a counted
+//! frame.
 
 use kdray::build::{BuildConfig, Builder};
 use kdray::runtime::CountingAllocator;
@@ -39,7 +42,14 @@ impl Frame {
     }
 }
 
-#[test]
+fn main() {
+    // The counter sees allocations (so a zero below means something).
+    let probe = GLOBAL.allocations_during(|| drop(std::hint::black_box(Box::new(1u64))));
+    assert_eq!(probe, 1, "the counting allocator counts nothing");
+    crowd_frames_after_the_first_allocate_nothing();
+    println!("crowd_frames_after_the_first_allocate_nothing: ok");
+}
+
 fn crowd_frames_after_the_first_allocate_nothing() {
     // 30 copies build the top tree on the caller; 25,000 go over the
     // builder's serial threshold and build it on two workers.
