@@ -21,3 +21,11 @@ pub use ray::{CanonicalRay, Hit, Ray};
 pub use transform::Transform;
 pub(crate) use triangle::intersect_lane;
 pub use triangle::{intersect_triangle, RayShear, TriangleHit};
+
+/// `v` as an array of four, the fourth zero: indexed by an axis `& 3`, a
+/// load with no bounds check, where `Vec3`'s index is a three-way branch
+/// on the axis (which mispredicts when the axis changes from use to use).
+#[inline(always)]
+pub(crate) fn axes4(v: glam::Vec3) -> [f32; 4] {
+    [v.x, v.y, v.z, 0.0]
+}

@@ -118,10 +118,9 @@ impl RayShear {
     #[inline(always)]
     fn relative(&self, p: Vec3) -> [f32; 3] {
         let r = p - self.origin;
-        // Indexed loads from an array of four: `& 3` (a no-op, the axes
-        // are below 3) drops the bounds check, and no branch on the axis
-        // is taken, as `Vec3`'s index takes one (a misprediction a vertex).
-        let r = [r.x, r.y, r.z, 0.0];
+        // `& 3` is a no-op (the axes are below 3) that drops the bounds
+        // check (see `axes4`).
+        let r = super::axes4(r);
         [r[self.kx & 3], r[self.ky & 3], r[self.kz & 3]]
     }
 }

@@ -27,7 +27,7 @@ use glam::Vec3;
 
 use super::node::Node;
 use super::NodeTree;
-use crate::geometry::{Aabb, CanonicalRay, Hit, Ray};
+use crate::geometry::{axes4, Aabb, CanonicalRay, Hit, Ray};
 
 /// The deepest tree that traversal supports (the fixed stack size).
 pub const MAX_DEPTH: usize = 64;
@@ -94,32 +94,24 @@ pub(super) struct Entry {
     pub t1: f32,
 }
 
-/// A ray prepared for traversal: inverse direction, the root interval, the
+/// A ray prepared for traversal: origin, direction, inverse direction, the
 /// crossing tolerance of each axis and the planes' position slack. The
-/// per-axis values are arrays of four (the fourth unused), indexed by a
-/// node's two axis bits: an indexed load, where `Vec3`'s index is a
-/// three-way branch on the axis that mispredicts from node to node. A
-/// packet lane that goes on alone builds one from its lanes
-/// (packet/lanes.rs), so that it traverses as the single ray does.
+/// per-axis values are arrays of four (`axes4`), indexed by a node's two
+/// axis bits. A packet lane that goes on alone builds one from its lanes
+/// (`Packet::lane`, packet/setup.rs), so that it traverses as the single
+/// ray does.
 pub(super) struct Prepared {
     pub origin: [f32; 4],
     pub dir: [f32; 4],
     pub inv: [f32; 4],
-    pub t0: f32,
-    pub t1: f32,
     pub tol: [f32; 4],
     pub slack: f32,
 }
 
-/// `v` as four lanes, the fourth zero (see [`Prepared`]).
-#[inline(always)]
-pub(super) fn lanes(v: Vec3) -> [f32; 4] {
-    [v.x, v.y, v.z, 0.0]
-}
-
 impl NodeTree {
-    /// Prepare a canonical ray (`CanonicalRay::ray`) for traversal.
-    fn prepare(&self, ray: &Ray) -> Option<Prepared> {
+    /// Prepare a canonical ray (`CanonicalRay::ray`) for traversal, with
+    /// the root and the ray's interval in it to start from.
+    fn prepare(&self, ray: &Ray) -> Option<(Prepared, Entry)> {
         if self.prim_count == 0 || !ray.is_traceable() {
             return None;
         }
@@ -140,15 +132,14 @@ impl NodeTree {
         if t0 > t1 || t0.is_nan() || t1.is_nan() {
             return None;
         }
-        Some(Prepared {
-            origin: lanes(ray.origin),
-            dir: lanes(ray.dir),
-            inv: lanes(inv),
-            t0,
-            t1,
+        let prepared = Prepared {
+            origin: axes4(ray.origin),
+            dir: axes4(ray.dir),
+            inv: axes4(inv),
             tol: [axis(0), axis(1), axis(2), 0.0],
             slack,
-        })
+        };
+        Some((prepared, Entry { node: 0, t0, t1 }))
     }
 
     /// Closest hit of `ray`, with `test(prim)` intersecting one primitive
@@ -170,15 +161,10 @@ impl NodeTree {
     where
         F: FnMut(u32) -> Option<Hit>,
     {
-        let p = self.prepare(&ray.ray)?;
+        let (p, root) = self.prepare(&ray.ray)?;
         let mut best: Option<Hit> = None;
         // The canonical parameter beyond which no hit can beat `best`.
         let mut cull = f32::INFINITY;
-        let root = Entry {
-            node: 0,
-            t0: p.t0,
-            t1: p.t1,
-        };
         self.closest_from(&p, root, &mut cull, |prim, cull| {
             if let Some(h) = test(prim) {
                 if best.is_none_or(|b| h.is_before(&b)) {
@@ -250,13 +236,8 @@ impl NodeTree {
     where
         F: FnMut(u32) -> bool,
     {
-        let Some(p) = self.prepare(&ray.ray) else {
+        let Some((p, root)) = self.prepare(&ray.ray) else {
             return false;
-        };
-        let root = Entry {
-            node: 0,
-            t0: p.t0,
-            t1: p.t1,
         };
         self.occluded_from(&p, root, test)
     }

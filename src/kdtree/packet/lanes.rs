@@ -5,7 +5,7 @@ use glam::Vec3;
 use super::setup::Packet;
 use super::walk::Best;
 use super::{for_each_lane, Lanes, N};
-use crate::geometry::{intersect_lane, intersect_triangle, TriangleHit};
+use crate::geometry::{axes4, intersect_lane, intersect_triangle, TriangleHit};
 use crate::kdtree::KdTree;
 
 /// The bit mask of the lanes where `f(lane)` holds.
@@ -126,10 +126,10 @@ impl Packet {
     /// lane, in the same operations and order as the scalar test.
     #[inline(always)]
     pub(super) fn triangle_lanes(&self, [p0, p1, p2]: [Vec3; 3]) -> TriangleLanes {
-        // Indexed loads from arrays of four (`& 3` is a no-op that drops the
-        // bounds check), not `Vec3`'s index, a branch on the axis.
+        // Indexed loads (`& 3` is a no-op that drops the bounds check; see
+        // `axes4`), not `Vec3`'s index, a branch on the axis.
         let [kx, ky, kz] = self.k.map(|k| k & 3);
-        let [p0, p1, p2] = [p0, p1, p2].map(|p| [p.x, p.y, p.z, 0.0]);
+        let [p0, p1, p2] = [p0, p1, p2].map(axes4);
         let (p0x, p0y, p0z) = (p0[kx], p0[ky], p0[kz]);
         let (p1x, p1y, p1z) = (p1[kx], p1[ky], p1[kz]);
         let (p2x, p2y, p2z) = (p2[kx], p2[ky], p2[kz]);

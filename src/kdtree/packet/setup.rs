@@ -6,10 +6,8 @@ use glam::Vec3;
 use super::lanes::{mask_of, mask_where};
 use super::walk::Entry;
 use super::{for_each_lane, LaneMask, Lanes, MIN_PACKET_LANES, N};
-use crate::geometry::{Aabb, CanonicalRay, Ray, RayShear};
-use crate::kdtree::traverse::{
-    self, axis_tolerance, crossing_tolerance, lanes, position_slack, Prepared,
-};
+use crate::geometry::{axes4, Aabb, CanonicalRay, Ray, RayShear};
+use crate::kdtree::traverse::{self, axis_tolerance, crossing_tolerance, position_slack, Prepared};
 use crate::kdtree::KdTree;
 
 /// The lanes of a packet that traverse together, prepared: everything the
@@ -229,11 +227,9 @@ impl Packet {
         let [x, y, z] = [0, 1, 2].map(|a| self.inv[a][i]);
         let [tx, ty, tz] = [0, 1, 2].map(|a| self.tol[a][i]);
         let prepared = Prepared {
-            origin: lanes(ray.origin),
-            dir: lanes(ray.dir),
+            origin: axes4(ray.origin),
+            dir: axes4(ray.dir),
             inv: [x, y, z, 0.0],
-            t0: self.t0[i],
-            t1: self.t1[i],
             tol: [tx, ty, tz, 0.0],
             slack: position_slack(bounds, ray.origin),
         };

@@ -228,7 +228,7 @@ impl Packet {
         if n.is_leaf() {
             return Some(n);
         }
-        if let Some(far) = self.step(cur, m, n.axis(), n.split_pos(), n.right_child()) {
+        if let Some(far) = self.step(cur, m, &n) {
             stack.push(far);
         }
         None
@@ -239,15 +239,9 @@ impl Packet {
     /// and returns the far child to postpone, if any lane enters both.
     /// `m` is the lanes of `cur` still active.
     #[inline(always)]
-    pub(super) fn step(
-        &self,
-        cur: &mut Entry,
-        m: u32,
-        axis: usize,
-        split: f32,
-        right: u32,
-    ) -> Option<Entry> {
-        let (left, right) = (cur.node + 1, right);
+    fn step(&self, cur: &mut Entry, m: u32, n: &Node) -> Option<Entry> {
+        let (axis, split) = (n.axis(), n.split_pos());
+        let (left, right) = (cur.node + 1, n.right_child());
         let (near, far) = if self.positive[axis] {
             (left, right)
         } else {
