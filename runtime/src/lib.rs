@@ -64,6 +64,7 @@
 mod arena;
 mod counting;
 mod error;
+mod lanes;
 mod latch;
 mod pool;
 mod prefetch;
@@ -74,6 +75,7 @@ mod tasks;
 pub use arena::{ChunkPool, ChunkReserve, ChunkStack, Span};
 pub use counting::CountingAllocator;
 pub use error::Error;
+pub use lanes::truncate4;
 pub use pool::WorkerPool;
 pub use prefetch::prefetch;
 pub use tasks::{TaskContext, TaskPool};

@@ -10,7 +10,7 @@
 //! floor(log10 N))`, and scales the counts back.
 
 use glam::{BVec4A, Vec3A, Vec4};
-use kdray_runtime::prefetch;
+use kdray_runtime::{prefetch, truncate4};
 
 use super::prims::{PrimBox, PrimBoxes, PREFETCH_AHEAD};
 use super::split::{AxisCost, Best, LaneBest, Params};
@@ -94,7 +94,15 @@ pub(super) fn bin_prims(
     );
     let origin = Vec3A::from(geom.min);
     let top = Vec3A::splat((bins - 1) as f32);
-    let bin = |x: Vec3A| ((x - origin) * scale).clamp(Vec3A::ZERO, top).as_uvec3();
+    // In range, so the cast truncates: one conversion of the three lanes.
+    let bin = |x: Vec3A| {
+        truncate4(
+            ((x - origin) * scale)
+                .clamp(Vec3A::ZERO, top)
+                .extend(0.0)
+                .into(),
+        )
+    };
     let mut binned = 0usize;
     let (mut min_top, mut max_bottom) = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
     let ahead = PREFETCH_AHEAD * stride;
@@ -107,12 +115,12 @@ pub(super) fn bin_prims(
         let (lo, hi) = (bin(b.lo), bin(b.hi));
         // One array, six runs of `bins` counters: minima on x, y, z, then
         // maxima on x, y, z (one base address for the six increments).
-        counts[lo.x as usize] += 1;
-        counts[bins + lo.y as usize] += 1;
-        counts[2 * bins + lo.z as usize] += 1;
-        counts[3 * bins + hi.x as usize] += 1;
-        counts[4 * bins + hi.y as usize] += 1;
-        counts[5 * bins + hi.z as usize] += 1;
+        counts[lo[0] as usize] += 1;
+        counts[bins + lo[1] as usize] += 1;
+        counts[2 * bins + lo[2] as usize] += 1;
+        counts[3 * bins + hi[0] as usize] += 1;
+        counts[4 * bins + hi[1] as usize] += 1;
+        counts[5 * bins + hi[2] as usize] += 1;
         min_top = min_top.min(b.hi);
         max_bottom = max_bottom.max(b.lo);
     }

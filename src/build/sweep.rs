@@ -237,6 +237,39 @@ mod tests {
     use crate::build::BuildConfig;
     use glam::Vec3;
 
+    /// Keys order as their floats do, and give them back (-0 as +0).
+    #[test]
+    fn order_keys_sort_as_floats_and_round_trip() {
+        let mut values = vec![
+            f32::NEG_INFINITY,
+            f32::MIN,
+            -1.5,
+            -f32::MIN_POSITIVE,
+            -f32::from_bits(1),
+            -0.0,
+            0.0,
+            f32::from_bits(1),
+            f32::MIN_POSITIVE,
+            1.0,
+            1.0f32.next_up(),
+            f32::MAX,
+            f32::INFINITY,
+        ];
+        values.extend((0..200).map(|i| f32::from_bits(0x9e37_79b9u32.wrapping_mul(i))));
+        values.retain(|v| !v.is_nan());
+        for &a in &values {
+            let back = from_order_key(order_key(a));
+            assert_eq!(back.to_bits(), (a + 0.0).to_bits(), "{a:e}");
+            for &b in &values {
+                assert_eq!(
+                    order_key(a).cmp(&order_key(b)),
+                    a.partial_cmp(&b).unwrap(),
+                    "{a:e} {b:e}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn sweep_matches_brute_force() {
         let mut seed = 12345u64;
