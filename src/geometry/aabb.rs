@@ -30,6 +30,12 @@ impl Aabb {
         Aabb { min, max }
     }
 
+    /// The box of a triangle's corners.
+    #[inline]
+    pub fn of_triangle([a, b, c]: &[Vec3; 3]) -> Aabb {
+        Aabb::new(a.min(*b).min(*c), a.max(*b).max(*c))
+    }
+
     /// The smallest box holding every point.
     pub fn from_points(points: &[Vec3]) -> Aabb {
         points.iter().fold(Aabb::EMPTY, |b, &p| b.grow(p))

@@ -87,8 +87,7 @@ impl Mesh {
     /// The box of triangle `i`.
     #[inline]
     pub fn triangle_bounds(&self, i: usize) -> Aabb {
-        let [a, b, c] = self.triangle(i);
-        Aabb::new(a.min(b).min(c), a.max(b).max(c))
+        Aabb::of_triangle(&self.triangle(i))
     }
 
     /// The box of every vertex that a triangle uses.
