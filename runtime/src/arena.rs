@@ -720,15 +720,47 @@ impl<T: Copy + Default> ChunkPool<T> {
         let index = self.len;
         let (chunk, offset) = (index >> self.shift, index & (self.chunk_len() - 1));
         if chunk == self.chunks.len() {
-            let fresh = match &self.reserve {
-                Some(reserve) => reserve.take(),
-                None => vec![T::default(); self.chunk_len()].into_boxed_slice(),
-            };
-            self.chunks.push(fresh);
+            self.grow();
         }
         self.chunks[chunk][offset] = value;
         self.len += 1;
         index
+    }
+
+    /// Appends every element of `values` in order, as [`push`](Self::push)
+    /// of each would, a chunk's part at a time.
+    ///
+    /// ```
+    /// let mut pool = kdray_runtime::ChunkPool::new(2);
+    /// pool.push(7u32);
+    /// pool.extend_from_slice(&[1, 2, 3, 4, 5]);
+    /// assert_eq!(pool.iter().copied().collect::<Vec<_>>(), [7, 1, 2, 3, 4, 5]);
+    /// assert_eq!(pool.chunk_count(), 2);
+    /// ```
+    pub fn extend_from_slice(&mut self, mut values: &[T])
+    where
+        T: Copy,
+    {
+        while !values.is_empty() {
+            let (chunk, offset) = (self.len >> self.shift, self.len & (self.chunk_len() - 1));
+            if chunk == self.chunks.len() {
+                self.grow();
+            }
+            let part = (self.chunk_len() - offset).min(values.len());
+            let (now, later) = values.split_at(part);
+            self.chunks[chunk][offset..offset + part].copy_from_slice(now);
+            self.len += part;
+            values = later;
+        }
+    }
+
+    /// One more chunk, from the reserve if there is one.
+    fn grow(&mut self) {
+        let fresh = match &self.reserve {
+            Some(reserve) => reserve.take(),
+            None => vec![T::default(); self.chunk_len()].into_boxed_slice(),
+        };
+        self.chunks.push(fresh);
     }
 
     /// The element at `index`.

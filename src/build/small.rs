@@ -334,9 +334,7 @@ impl<S: Spawn> Subtree<'_, S> {
         }
         small.leaf.sort_unstable();
         let count = small.leaf.len();
-        for &p in &small.leaf {
-            leaf_prims.push(p);
-        }
+        leaf_prims.extend_from_slice(&small.leaf);
         if offset + count > u32::MAX as usize || count > MAX_NODE_FIELD as usize {
             return Err(Error::ResourceLimit {
                 what: "primitive references",

@@ -522,9 +522,7 @@ impl<S: Spawn> Subtree<'_, S> {
         let Workspace {
             stacks, leaf_prims, ..
         } = &mut *self.ws;
-        for &p in stacks[stack].get(span) {
-            leaf_prims.push(p);
-        }
+        leaf_prims.extend_from_slice(stacks[stack].get(span));
         if offset + span.len() > u32::MAX as usize || span.len() > MAX_NODE_FIELD as usize {
             return Err(Error::ResourceLimit {
                 what: "primitive references",
