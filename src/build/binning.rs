@@ -9,7 +9,7 @@
 //! Adaptive skipping bins only every `l`-th primitive, `l = max(1,
 //! floor(log10 N))`, and scales the counts back.
 
-use glam::{BVec4A, Vec3A, Vec4};
+use glam::{Vec3A, Vec4};
 use kdray_runtime::{prefetch, truncate4};
 
 use super::prims::{PrimBox, PrimBoxes, PREFETCH_AHEAD};
@@ -219,24 +219,33 @@ fn bin_boundaries(
     let mut right: u32 = max_bins.iter().sum();
     let mut left: u32 = 0;
     let mut lanes = LaneBest::NONE;
-    let mut i = 1;
-    while i < bins {
-        let m = 4.min(bins - i);
-        let (mut lc, mut rc, mut at) = ([0f32; 4], [0f32; 4], [0f32; 4]);
+    let (lo_edge, step) = (Vec4::splat(lo_edge), Vec4::splat(step));
+    // The planes `i..i + 4`: the counts up to them, then the four costed.
+    let mut group = |i: usize, m: usize, left: &mut u32, right: &mut u32| {
+        let (mut lc, mut rc) = ([0f32; 4], [0f32; 4]);
         for j in 0..m {
-            left += min_bins[i + j - 1];
-            right -= max_bins[i + j - 1];
-            (lc[j], rc[j]) = (left as f32, right as f32);
-            at[j] = (i + j) as f32;
+            *left += min_bins[i + j - 1];
+            *right -= max_bins[i + j - 1];
+            (lc[j], rc[j]) = (*left as f32, *right as f32);
         }
-        let at = Vec4::from(at);
-        let pos = Vec4::splat(lo_edge) + Vec4::splat(step) * at;
+        // Exact: plane numbers are below 2^24.
+        let at = Vec4::splat(i as f32) + Vec4::new(0.0, 1.0, 2.0, 3.0);
+        let pos = lo_edge + step * at;
         let counts = (Vec4::from(lc) * weight, Vec4::from(rc) * weight);
-        let valid = BVec4A::from([true, m > 1, m > 2, m > 3]);
+        let valid = Vec4::splat(m as f32).cmpgt(Vec4::new(0.0, 1.0, 2.0, 3.0));
         lanes.add(cost, at, pos, counts, valid);
-        i += m;
+    };
+    let mut i = 1;
+    while i + 4 <= bins {
+        group(i, 4, &mut left, &mut right);
+        i += 4;
     }
-    lanes.keep_in(cost, best);
+    if i < bins {
+        group(i, bins - i, &mut left, &mut right);
+    }
+    // A plane's position from its number, as the lanes computed it.
+    let (lo_edge, step) = (lo_edge.x, step.x);
+    lanes.keep_in(cost, best, |at| lo_edge + step * at);
 }
 
 #[cfg(test)]

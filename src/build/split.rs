@@ -338,11 +338,9 @@ impl AxisCost {
 pub(super) struct LaneBest {
     any_cost: Vec4,
     any_at: Vec4,
-    any_pos: Vec4,
     any_empty: BVec4A,
     full_cost: Vec4,
     full_at: Vec4,
-    full_pos: Vec4,
 }
 
 impl LaneBest {
@@ -350,11 +348,9 @@ impl LaneBest {
     pub(super) const NONE: LaneBest = LaneBest {
         any_cost: Vec4::INFINITY,
         any_at: Vec4::ZERO,
-        any_pos: Vec4::ZERO,
         any_empty: BVec4A::FALSE,
         full_cost: Vec4::INFINITY,
         full_at: Vec4::ZERO,
-        full_pos: Vec4::ZERO,
     };
 
     /// Cost four planes at `pos` with `left` and `right` primitives, of
@@ -374,20 +370,19 @@ impl LaneBest {
         let cheaper = c.cmplt(self.any_cost);
         self.any_cost = Vec4::select(cheaper, c, self.any_cost);
         self.any_at = Vec4::select(cheaper, at, self.any_at);
-        self.any_pos = Vec4::select(cheaper, pos, self.any_pos);
         self.any_empty = (cheaper & empty) | (!cheaper & self.any_empty);
         let cheaper = c.cmplt(self.full_cost) & !empty;
         self.full_cost = Vec4::select(cheaper, c, self.full_cost);
         self.full_at = Vec4::select(cheaper, at, self.full_at);
-        self.full_pos = Vec4::select(cheaper, pos, self.full_pos);
     }
 
     /// Keep the cheapest planes on `cost`'s axis in `best`, as if each had
-    /// been offered in order.
+    /// been offered in order; `pos_of` gives a plane's position from its
+    /// order key (the lanes keep only the key, one select fewer a plane).
     #[inline]
-    pub(super) fn keep_in(&self, cost: &AxisCost, best: &mut Best) {
+    pub(super) fn keep_in(&self, cost: &AxisCost, best: &mut Best, pos_of: impl Fn(f32) -> f32) {
         // The first of the lanes' cheapest planes, in plane order.
-        let first_min = |c: Vec4, at: Vec4, pos: Vec4, empty: BVec4A| {
+        let first_min = |c: Vec4, at: Vec4, empty: BVec4A| {
             let (c, at) = (c.to_array(), at.to_array());
             let k = (1..4).fold(0, |k, j| {
                 if c[j] < c[k] || (c[j] == c[k] && at[j] < at[k]) {
@@ -398,16 +393,16 @@ impl LaneBest {
             });
             Split {
                 axis: cost.axis,
-                pos: pos[k],
+                pos: pos_of(at[k]),
                 cost: c[k],
                 empty: empty.test(k),
             }
         };
-        let any = first_min(self.any_cost, self.any_at, self.any_pos, self.any_empty);
+        let any = first_min(self.any_cost, self.any_at, self.any_empty);
         if any.cost < best.any.cost {
             best.any = any;
         }
-        let full = first_min(self.full_cost, self.full_at, self.full_pos, BVec4A::FALSE);
+        let full = first_min(self.full_cost, self.full_at, BVec4A::FALSE);
         if full.cost < best.full.cost {
             best.full = full;
         }
@@ -645,7 +640,7 @@ mod tests {
                 );
             }
             let mut four_by_four = start;
-            lanes.keep_in(&cost, &mut four_by_four);
+            lanes.keep_in(&cost, &mut four_by_four, |at| planes[at as usize].0);
             assert_eq!(four_by_four, one_by_one, "trial {trial}: {planes:?}");
             kept_full_split += usize::from(one_by_one.full.is_valid());
         }
