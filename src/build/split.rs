@@ -304,7 +304,8 @@ impl AxisCost {
     /// Keep the plane at `pos` with `left` and `right` primitives in `best`
     /// when it lies strictly inside the cell and costs less.
     #[inline]
-    pub(super) fn keep_better(&self, best: &mut Best, pos: f32, left: usize, right: usize) {
+    pub(super) fn keep_better(&self, best: &mut Best, pos: f32, left: u32, right: u32) {
+        // From `u32`: one conversion, where a `usize` takes a sign test too.
         self.keep(best, pos, left as f32, right as f32);
     }
 

@@ -21,6 +21,10 @@ pub(super) const START: u64 = 2;
 /// Bits of a per-kind count in [`sweep_axis`].
 const KIND_BITS: u64 = 21;
 
+/// One in the count field of each event kind (a load, where the shift by a
+/// computed amount takes four instructions).
+const KIND_ONE: [u64; 4] = [1, 1 << KIND_BITS, 1 << (2 * KIND_BITS), 0];
+
 /// A `u32` whose order is the order of the float (for non-NaN values, with
 /// -0 taken as +0), so the sweep sorts integers.
 #[inline]
@@ -152,14 +156,16 @@ pub(super) fn sweep_axis(
     // field of `KIND_BITS` for each kind: a node of the sweep has at most
     // `MAX_BINS` primitives, two events each, far fewer than a field holds.
     debug_assert!(events.len() < 1 << KIND_BITS);
-    let field = |c: u64, kind: u64| ((c >> (kind * KIND_BITS)) & ((1 << KIND_BITS) - 1)) as usize;
-    let (mut started, mut ended) = (0usize, 0usize);
+    let field = |c: u64, kind: u64| ((c >> (kind * KIND_BITS)) & ((1 << KIND_BITS) - 1)) as u32;
+    // Counts below 2^21, as the fields.
+    let n = n as u32;
+    let (mut started, mut ended) = (0u32, 0u32);
     let mut i = 0;
     while i < events.len() {
         let key = events[i] >> 32;
         let mut c = 0u64;
         while i < events.len() && events[i] >> 32 == key {
-            c += 1 << (event_kind(events[i]) * KIND_BITS);
+            c += KIND_ONE[event_kind(events[i]) as usize];
             i += 1;
         }
         let (ends, planar, starts) = (field(c, END), field(c, PLANAR), field(c, START));
