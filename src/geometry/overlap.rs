@@ -38,15 +38,22 @@ pub fn triangle_touches_box(tri: &[Vec3; 3], b: &Aabb) -> bool {
 /// runs only for a child that holds none of the corners.
 #[inline]
 pub fn straddler_sides(tri: &[Vec3; 3], cell: &Aabb, axis: usize, pos: f32) -> (bool, bool) {
-    let (left, right) = cell.split(axis, pos);
     let (lo, hi) = (Vec3A::from(cell.min), Vec3A::from(cell.max));
+    let plane = Vec3A::splat(pos);
+    // The corner's side on `axis` from the compare masks' bit (an index by
+    // `axis` is a three-way branch).
+    let on_axis = |m: glam::BVec3A| (m.bitmask() >> axis) & 1 != 0;
     let (mut in_left, mut in_right) = (false, false);
     for &p in tri {
         let p = Vec3A::from(p);
         let in_cell = (p.cmpge(lo) & p.cmple(hi)).all();
-        in_left |= in_cell && p[axis] <= pos;
-        in_right |= in_cell && p[axis] >= pos;
+        in_left |= in_cell && on_axis(p.cmple(plane));
+        in_right |= in_cell && on_axis(p.cmpge(plane));
     }
+    if in_left && in_right {
+        return (true, true);
+    }
+    let (left, right) = cell.split(axis, pos);
     (
         in_left || touches(tri, &left, Some(axis)),
         in_right || touches(tri, &right, Some(axis)),
