@@ -313,9 +313,15 @@ impl AxisCost {
     /// adaptive skipping): what [`Params::candidate`] gives, kept.
     #[inline]
     pub(super) fn keep(&self, best: &mut Best, pos: f32, left: f32, right: f32) {
-        if !self.inside(pos) {
-            return;
+        if self.inside(pos) {
+            self.keep_inside(best, pos, left, right);
         }
+    }
+
+    /// [`AxisCost::keep`] of a plane known to lie strictly inside the cell.
+    #[inline]
+    pub(super) fn keep_inside(&self, best: &mut Best, pos: f32, left: f32, right: f32) {
+        debug_assert!(self.inside(pos));
         let cost = self.cost(pos, left, right);
         if cost < best.any.cost || cost < best.full.cost {
             best.keep_better(Split {

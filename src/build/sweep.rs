@@ -170,14 +170,18 @@ pub(super) fn sweep_axis(
         }
         let (ends, planar, starts) = (field(c, END), field(c, PLANAR), field(c, START));
         let pos = from_order_key(key as u32);
-        // Boxes lying in a face of the cell: the plane one ulp inside
-        // the face cuts them off (a position on the face cannot).
-        if pos <= cmin && planar > 0 {
-            cost.keep_better(best, cmin.next_up(), starts + planar, n - planar);
-        } else if pos >= cmax && planar > 0 {
-            cost.keep_better(best, cmax.next_down(), n - planar, ends + planar);
+        if cost.inside(pos) {
+            let (left, right) = (started + planar, n - ended - ends - planar);
+            cost.keep_inside(best, pos, left as f32, right as f32);
+        } else if planar > 0 {
+            // Boxes lying in a face of the cell: the plane one ulp inside
+            // the face cuts them off (a position on the face cannot).
+            if pos <= cmin {
+                cost.keep_better(best, cmin.next_up(), starts + planar, n - planar);
+            } else if pos >= cmax {
+                cost.keep_better(best, cmax.next_down(), n - planar, ends + planar);
+            }
         }
-        cost.keep_better(best, pos, started + planar, n - ended - ends - planar);
         started += starts + planar;
         ended += ends + planar;
     }
