@@ -57,8 +57,11 @@ pub(super) struct SmallScratch {
     /// go right.
     clip_left: Vec<u32>,
     clip_right: Vec<u32>,
-    /// A leaf's primitives, to sort.
+    /// A leaf's primitives, in order.
     leaf: Vec<u32>,
+    /// A leaf's local indices as a bit set, one bit a local index (all
+    /// zero between leaves).
+    leaf_bits: Vec<u64>,
 }
 
 impl SmallScratch {
@@ -79,6 +82,10 @@ impl SmallScratch {
         if self.side.len() < n {
             self.side.resize(n, 0);
         }
+        let words = n.div_ceil(64);
+        if self.leaf_bits.len() < words {
+            self.leaf_bits.resize(words, 0);
+        }
     }
 
     /// Heap bytes held.
@@ -89,6 +96,7 @@ impl SmallScratch {
             + self.clip_right.capacity()
             + self.leaf.capacity())
             * 4
+            + self.leaf_bits.capacity() * 8
             + self.side.capacity()
     }
 }
@@ -324,15 +332,26 @@ impl<S: Spawn> Subtree<'_, S> {
         } = &mut *self.ws;
         small.leaf.clear();
         if ev.len[0] > 0 {
+            // The leaf's local indices as bits, read back in increasing
+            // order: the order of its primitives, since the subtree root's
+            // list (`ids`) is in increasing order, as every index list is
+            // (a subsequence of the primitives). No comparison sort.
             let lists = events.get(ev.span);
-            small.leaf.extend(
-                lists[ev.axis(0)]
-                    .iter()
-                    .filter(|&&e| event_kind(e) != END)
-                    .map(|&e| small.ids[event_local(e) as usize]),
-            );
+            let bits = &mut small.leaf_bits;
+            for &e in &lists[ev.axis(0)] {
+                let l = event_local(e) as usize;
+                bits[l / 64] |= u64::from(event_kind(e) != END) << (l % 64);
+            }
+            let words = small.ids.len().div_ceil(64);
+            for (w, word) in bits[..words].iter_mut().enumerate() {
+                while *word != 0 {
+                    let b = word.trailing_zeros() as usize;
+                    small.leaf.push(small.ids[w * 64 + b]);
+                    *word &= *word - 1;
+                }
+            }
+            debug_assert!(small.leaf.is_sorted());
         }
-        small.leaf.sort_unstable();
         let count = small.leaf.len();
         leaf_prims.extend_from_slice(&small.leaf);
         if offset + count > u32::MAX as usize || count > MAX_NODE_FIELD as usize {
