@@ -77,8 +77,26 @@ pub(super) fn bin_prims(
     geom: &Aabb,
     counts: &mut [u32],
 ) -> Binned {
+    // The paper's 32 bins with the count known to the compiler: the
+    // counters' indices need no bounds checks.
+    if params.bins == 32 {
+        bin_with::<32>(params, boxes, prims, geom, counts)
+    } else {
+        bin_with::<0>(params, boxes, prims, geom, counts)
+    }
+}
+
+/// [`bin_prims`] with `B` bins, or `params.bins` when `B` is 0.
+#[inline(always)]
+fn bin_with<const B: usize>(
+    params: &Params,
+    boxes: &PrimBoxes,
+    prims: &[u32],
+    geom: &Aabb,
+    counts: &mut [u32],
+) -> Binned {
     let boxes = boxes.as_slice();
-    let bins = params.bins;
+    let bins = if B > 0 { B } else { params.bins };
     let counts = &mut counts[..6 * bins];
     counts.fill(0);
     let n = prims.len();
@@ -103,6 +121,15 @@ pub(super) fn bin_prims(
                 .into(),
         )
     };
+    // A bin index as the counters take it: in range already (clamped), so
+    // with `B` known the `min` only tells the compiler so.
+    let at = |i: u32| {
+        if B > 0 {
+            (i as usize).min(B - 1)
+        } else {
+            i as usize
+        }
+    };
     let mut binned = 0usize;
     let (mut min_top, mut max_bottom) = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
     let ahead = PREFETCH_AHEAD * stride;
@@ -115,12 +142,12 @@ pub(super) fn bin_prims(
         let (lo, hi) = (bin(b.lo), bin(b.hi));
         // One array, six runs of `bins` counters: minima on x, y, z, then
         // maxima on x, y, z (one base address for the six increments).
-        counts[lo[0] as usize] += 1;
-        counts[bins + lo[1] as usize] += 1;
-        counts[2 * bins + lo[2] as usize] += 1;
-        counts[3 * bins + hi[0] as usize] += 1;
-        counts[4 * bins + hi[1] as usize] += 1;
-        counts[5 * bins + hi[2] as usize] += 1;
+        counts[at(lo[0])] += 1;
+        counts[bins + at(lo[1])] += 1;
+        counts[2 * bins + at(lo[2])] += 1;
+        counts[3 * bins + at(hi[0])] += 1;
+        counts[4 * bins + at(hi[1])] += 1;
+        counts[5 * bins + at(hi[2])] += 1;
         min_top = min_top.min(b.hi);
         max_bottom = max_bottom.max(b.lo);
     }
