@@ -506,7 +506,37 @@ pub(super) fn split_prims(
     left_out: &mut [u32],
     right_out: &mut [u32],
 ) -> Partition {
-    let (axis, pos) = (split.axis, split.pos);
+    // One pass for each axis: the box's coordinate on it is then one lane
+    // read, where an index by a run-time axis goes through memory.
+    let pass = match split.axis {
+        0 => split_on::<0>,
+        1 => split_on::<1>,
+        _ => split_on::<2>,
+    };
+    pass(params, input, prims, cell, split, left_out, right_out)
+}
+
+/// Lane `A` of `v`.
+#[inline(always)]
+fn lane<const A: usize>(v: Vec3A) -> f32 {
+    match A {
+        0 => v.x,
+        1 => v.y,
+        _ => v.z,
+    }
+}
+
+/// [`split_prims`] for a split on axis `A`.
+fn split_on<const A: usize>(
+    params: &Params,
+    input: Input<'_>,
+    prims: &[u32],
+    cell: &Aabb,
+    split: Split,
+    left_out: &mut [u32],
+    right_out: &mut [u32],
+) -> Partition {
+    let (axis, pos) = (A, split.pos);
     let (left_cell, right_cell) = cell.split(axis, pos);
     let (boxes, tris) = (input.boxes.as_slice(), input.tris);
     let (cell_box, left_box, right_box) = (
@@ -525,7 +555,7 @@ pub(super) fn split_prims(
             prefetch(&boxes[q as usize]);
         }
         let b = boxes[p as usize].clip(&cell_box);
-        let (lo, hi) = (b.lo[axis], b.hi[axis]);
+        let (lo, hi) = (lane::<A>(b.lo), lane::<A>(b.hi));
         let mut goes_left = lo < pos || (lo == pos && hi == pos);
         let mut goes_right = hi > pos;
         // A straddler goes only where its triangle reaches.
