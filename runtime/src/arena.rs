@@ -737,10 +737,7 @@ impl<T: Copy + Default> ChunkPool<T> {
     /// assert_eq!(pool.iter().copied().collect::<Vec<_>>(), [7, 1, 2, 3, 4, 5]);
     /// assert_eq!(pool.chunk_count(), 2);
     /// ```
-    pub fn extend_from_slice(&mut self, mut values: &[T])
-    where
-        T: Copy,
-    {
+    pub fn extend_from_slice(&mut self, mut values: &[T]) {
         while !values.is_empty() {
             let (chunk, offset) = (self.len >> self.shift, self.len & (self.chunk_len() - 1));
             if chunk == self.chunks.len() {

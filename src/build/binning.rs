@@ -246,7 +246,7 @@ fn bin_boundaries(
     let mut right: u32 = max_bins.iter().sum();
     let mut left: u32 = 0;
     let mut lanes = LaneBest::NONE;
-    let (lo_edge, step) = (Vec4::splat(lo_edge), Vec4::splat(step));
+    let (lo4, step4) = (Vec4::splat(lo_edge), Vec4::splat(step));
     // The planes `i..i + 4`: the counts up to them, then the four costed.
     let mut group = |i: usize, m: usize, left: &mut u32, right: &mut u32| {
         let (mut lc, mut rc) = ([0f32; 4], [0f32; 4]);
@@ -257,7 +257,7 @@ fn bin_boundaries(
         }
         // Exact: plane numbers are below 2^24.
         let at = Vec4::splat(i as f32) + Vec4::new(0.0, 1.0, 2.0, 3.0);
-        let pos = lo_edge + step * at;
+        let pos = lo4 + step4 * at;
         let counts = (Vec4::from(lc) * weight, Vec4::from(rc) * weight);
         let valid = Vec4::splat(m as f32).cmpgt(Vec4::new(0.0, 1.0, 2.0, 3.0));
         lanes.add(cost, at, pos, counts, valid);
@@ -271,7 +271,6 @@ fn bin_boundaries(
         group(i, bins - i, &mut left, &mut right);
     }
     // A plane's position from its number, as the lanes computed it.
-    let (lo_edge, step) = (lo_edge.x, step.x);
     lanes.keep_in(cost, best, |at| lo_edge + step * at);
 }
 
