@@ -248,12 +248,6 @@ impl AxisCost {
         }
     }
 
-    /// [`AxisCost::inside`] of four planes.
-    #[inline]
-    pub(super) fn inside4(&self, pos: Vec4) -> BVec4A {
-        pos.cmpgt(Vec4::splat(self.cmin)) & pos.cmplt(Vec4::splat(self.cmax))
-    }
-
     /// Whether the plane at `pos` lies strictly inside the cell.
     #[inline]
     pub(super) fn inside(&self, pos: f32) -> bool {
@@ -273,32 +267,6 @@ impl AxisCost {
             1.0
         };
         self.traversal + self.intersect * factor * (al * left + ar * right) * self.inv_area
-    }
-
-    /// [`AxisCost::cost`] of four planes, lane by lane (`empty` where a
-    /// side has no primitives): the same operations in the same order, so
-    /// the same values.
-    #[inline]
-    pub(super) fn cost4(&self, pos: Vec4, (left, right): (Vec4, Vec4), empty: BVec4A) -> Vec4 {
-        let wl = pos - Vec4::splat(self.cmin);
-        let wr = Vec4::splat(self.cmax) - pos;
-        let (face, ring) = (Vec4::splat(self.face), Vec4::splat(self.ring));
-        let al = 2.0 * (face + ring * wl);
-        let ar = 2.0 * (face + ring * wr);
-        let factor = Vec4::select(empty, Vec4::splat(self.empty_factor), Vec4::ONE);
-        Vec4::splat(self.traversal)
-            + Vec4::splat(self.intersect) * factor * (al * left + ar * right) * self.inv_area
-    }
-
-    /// The split at `pos` with `left` and `right` primitives.
-    #[cfg(test)]
-    fn split_at(&self, pos: f32, left: f32, right: f32) -> Split {
-        Split {
-            axis: self.axis,
-            pos,
-            cost: self.cost(pos, left, right),
-            empty: left == 0.0 || right == 0.0,
-        }
     }
 
     /// Keep the plane at `pos` with `left` and `right` primitives in `best`
@@ -334,13 +302,66 @@ impl AxisCost {
     }
 }
 
-/// The cheapest of planes costed four at a time ([`AxisCost::cost4`]), as
-/// [`Best`] keeps them plane by plane: each lane keeps its cheapest plane
-/// and its cheapest with both sides full, the first of equal costs (planes
-/// come to a lane in order), and [`LaneBest::keep_in`] takes the lanes'
-/// bests in plane order (by `at`, a key that grows with the plane's place
-/// in the pass), the first of equal costs winning. Which is what a
-/// plane-by-plane pass keeps.
+/// The SAH cost of planes on all three axes of one cell side by side: lane
+/// `a` holds what [`AxisCost::new`] holds for axis `a` (the fourth lane is
+/// unused), and [`AxesCost::cost4`] does what [`AxisCost::cost`] does, in
+/// the same operations in the same order, so each lane gets the same value.
+pub(super) struct AxesCost {
+    cmin: Vec4,
+    cmax: Vec4,
+    face: Vec4,
+    ring: Vec4,
+    traversal: f32,
+    intersect: f32,
+    empty_factor: f32,
+    inv_area: f32,
+}
+
+impl AxesCost {
+    /// The costs on the axes of `cell`, `inv_area` being `1 / cell.surface_area()`.
+    #[inline]
+    pub(super) fn new(params: &Params, cell: &Aabb, inv_area: f32) -> AxesCost {
+        let e = cell.extent();
+        // Axis a's two other extents, as `AxisCost::new` takes them.
+        let (u, v) = (Vec4::new(e.y, e.z, e.x, 0.0), Vec4::new(e.z, e.x, e.y, 0.0));
+        AxesCost {
+            cmin: cell.min.extend(0.0),
+            cmax: cell.max.extend(0.0),
+            face: u * v,
+            ring: u + v,
+            traversal: params.cost.cost_traversal,
+            intersect: params.cost.cost_intersect,
+            empty_factor: params.empty_factor,
+            inv_area,
+        }
+    }
+
+    /// Whether the plane of each lane's axis at that lane of `pos` lies
+    /// strictly inside the cell.
+    #[inline]
+    pub(super) fn inside4(&self, pos: Vec4) -> BVec4A {
+        pos.cmpgt(self.cmin) & pos.cmplt(self.cmax)
+    }
+
+    /// [`AxisCost::cost`] of a plane on each axis, lane by lane (`empty`
+    /// where a side has no primitives).
+    #[inline]
+    pub(super) fn cost4(&self, pos: Vec4, (left, right): (Vec4, Vec4), empty: BVec4A) -> Vec4 {
+        let wl = pos - self.cmin;
+        let wr = self.cmax - pos;
+        let al = 2.0 * (self.face + self.ring * wl);
+        let ar = 2.0 * (self.face + self.ring * wr);
+        let factor = Vec4::select(empty, Vec4::splat(self.empty_factor), Vec4::ONE);
+        Vec4::splat(self.traversal)
+            + Vec4::splat(self.intersect) * factor * (al * left + ar * right) * self.inv_area
+    }
+}
+
+/// The cheapest of planes costed four lanes at a time, as [`Best`] keeps
+/// them plane by plane: each lane keeps its cheapest plane and its cheapest
+/// with both sides full, the first of equal costs (planes come to a lane in
+/// order), by an order key `at` that gives the plane back
+/// ([`LaneBest::keep_lane_in`]).
 #[derive(Clone, Copy, Debug)]
 pub(super) struct LaneBest {
     any_cost: Vec4,
@@ -360,20 +381,10 @@ impl LaneBest {
         full_at: Vec4::ZERO,
     };
 
-    /// Cost four planes at `pos` with `left` and `right` primitives, of
-    /// order keys `at`, those of `valid` lanes strictly inside the cell.
+    /// Offer four planes of order keys `at` and costs `c` (infinite where
+    /// there is no valid plane), `empty` where a side has no primitives.
     #[inline]
-    pub(super) fn add(
-        &mut self,
-        cost: &AxisCost,
-        at: Vec4,
-        pos: Vec4,
-        (left, right): (Vec4, Vec4),
-        valid: BVec4A,
-    ) {
-        let valid = valid & cost.inside4(pos);
-        let empty = left.cmpeq(Vec4::ZERO) | right.cmpeq(Vec4::ZERO);
-        let c = Vec4::select(valid, cost.cost4(pos, (left, right), empty), Vec4::INFINITY);
+    pub(super) fn add(&mut self, c: Vec4, at: Vec4, empty: BVec4A) {
         let cheaper = c.cmplt(self.any_cost);
         self.any_cost = Vec4::select(cheaper, c, self.any_cost);
         self.any_at = Vec4::select(cheaper, at, self.any_at);
@@ -383,35 +394,35 @@ impl LaneBest {
         self.full_at = Vec4::select(cheaper, at, self.full_at);
     }
 
-    /// Keep the cheapest planes on `cost`'s axis in `best`, as if each had
-    /// been offered in order; `pos_of` gives a plane's position from its
-    /// order key (the lanes keep only the key, one select fewer a plane).
+    /// Keep lane `lane`'s cheapest planes, on `axis`, in `best`, as if each
+    /// of the lane's planes had been offered to it in order; `pos_of` gives
+    /// a plane's position from its order key (the lanes keep only the key,
+    /// one select fewer a plane).
     #[inline]
-    pub(super) fn keep_in(&self, cost: &AxisCost, best: &mut Best, pos_of: impl Fn(f32) -> f32) {
-        // The first of the lanes' cheapest planes, in plane order.
-        let first_min = |c: Vec4, at: Vec4, empty: BVec4A| {
-            let (c, at) = (c.to_array(), at.to_array());
-            let k = (1..4).fold(0, |k, j| {
-                if c[j] < c[k] || (c[j] == c[k] && at[j] < at[k]) {
-                    j
-                } else {
-                    k
-                }
-            });
-            Split {
-                axis: cost.axis,
-                pos: pos_of(at[k]),
-                cost: c[k],
-                empty: empty.test(k),
-            }
-        };
-        let any = first_min(self.any_cost, self.any_at, self.any_empty);
-        if any.cost < best.any.cost {
-            best.any = any;
+    pub(super) fn keep_lane_in(
+        &self,
+        lane: usize,
+        axis: usize,
+        best: &mut Best,
+        pos_of: impl Fn(f32) -> f32,
+    ) {
+        let cost = self.any_cost[lane];
+        if cost < best.any.cost {
+            best.any = Split {
+                axis,
+                pos: pos_of(self.any_at[lane]),
+                cost,
+                empty: self.any_empty.test(lane),
+            };
         }
-        let full = first_min(self.full_cost, self.full_at, BVec4A::FALSE);
-        if full.cost < best.full.cost {
-            best.full = full;
+        let cost = self.full_cost[lane];
+        if cost < best.full.cost {
+            best.full = Split {
+                axis,
+                pos: pos_of(self.full_at[lane]),
+                cost,
+                empty: false,
+            };
         }
     }
 }
@@ -626,61 +637,38 @@ mod tests {
     use super::*;
     use glam::Vec3;
 
-    /// Four planes at a time keep what one plane at a time keeps, ties,
-    /// empty sides and planes outside the cell included.
+    /// Each lane of the three-axis costs is the one-axis cost of its axis,
+    /// bit for bit, empty sides included.
     #[test]
-    fn lanes_keep_what_a_plane_by_plane_pass_keeps() {
+    fn axes_cost_lanes_are_axis_costs() {
         let params = Params::new(&BuildConfig::default(), 1000);
-        let cell = Aabb::new(Vec3::new(0.0, -1.0, 2.0), Vec3::new(4.0, 3.0, 5.0));
+        let cell = Aabb::new(Vec3::new(0.0, -1.0, 2.0), Vec3::new(4.0, 3.0, 5.5));
         let inv_area = 1.0 / cell.surface_area();
+        let axes = AxesCost::new(&params, &cell, inv_area);
         let mut seed = 0x853c_49e6_748f_ea9bu64;
-        let mut next = move |m: u64| {
+        let mut next = move || {
             seed ^= seed << 13;
             seed ^= seed >> 7;
             seed ^= seed << 17;
-            seed % m
+            (seed >> 40) as f32 / (1u64 << 24) as f32
         };
-        let mut kept_full_split = 0;
-        for trial in 0..2000 {
-            let axis = trial % 3;
-            let cost = AxisCost::new(&params, &cell, inv_area, axis);
-            let (lo, hi) = (cell.min[axis], cell.max[axis]);
-            // Coarse planes and counts, so that equal costs are common.
-            let planes: Vec<(f32, f32, f32)> = (0..1 + next(23))
-                .map(|_| {
-                    let pos = lo - 1.0 + (hi - lo + 2.0) * next(9) as f32 / 8.0;
-                    (pos, next(4) as f32, next(4) as f32)
-                })
-                .collect();
-            let mut start = Best::NONE;
-            start.keep_better(cost.split_at(lo + (hi - lo) * 0.5, 3.0, 3.0));
-            if trial % 2 == 0 {
-                start = Best::NONE;
-            }
-            let mut one_by_one = start;
-            for &(pos, l, r) in &planes {
-                cost.keep(&mut one_by_one, pos, l, r);
-            }
-            let mut lanes = LaneBest::NONE;
-            for (i, group) in planes.chunks(4).enumerate() {
-                let lane = |f: fn(&(f32, f32, f32)) -> f32| {
-                    Vec4::from_array(std::array::from_fn(|j| group.get(j).map_or(0.0, f)))
-                };
-                let at = Vec4::from_array(std::array::from_fn(|j| (4 * i + j) as f32));
-                let valid = BVec4A::from(std::array::from_fn(|j| j < group.len()));
-                lanes.add(
-                    &cost,
-                    at,
-                    lane(|p| p.0),
-                    (lane(|p| p.1), lane(|p| p.2)),
-                    valid,
+        for _ in 0..1000 {
+            let pos = Vec4::from_array(std::array::from_fn(|a| {
+                let a = a.min(2);
+                cell.min[a] - 0.5 + (cell.max[a] - cell.min[a] + 1.0) * next()
+            }));
+            let left = Vec4::from_array(std::array::from_fn(|_| (next() * 4.0).floor() * 1.5));
+            let right = Vec4::from_array(std::array::from_fn(|_| (next() * 4.0).floor()));
+            let empty = left.cmpeq(Vec4::ZERO) | right.cmpeq(Vec4::ZERO);
+            let (c, inside) = (axes.cost4(pos, (left, right), empty), axes.inside4(pos));
+            for a in 0..3 {
+                let one = AxisCost::new(&params, &cell, inv_area, a);
+                assert_eq!(
+                    c[a].to_bits(),
+                    one.cost(pos[a], left[a], right[a]).to_bits()
                 );
+                assert_eq!(inside.test(a), one.inside(pos[a]));
             }
-            let mut four_by_four = start;
-            lanes.keep_in(&cost, &mut four_by_four, |at| planes[at as usize].0);
-            assert_eq!(four_by_four, one_by_one, "trial {trial}: {planes:?}");
-            kept_full_split += usize::from(one_by_one.full.is_valid());
         }
-        assert!(kept_full_split > 500, "{kept_full_split}");
     }
 }

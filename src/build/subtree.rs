@@ -17,7 +17,7 @@ use std::sync::Arc;
 
 use kdray_runtime::{ChunkPool, ChunkReserve, ChunkStack, Span};
 
-use super::binning::{best_of_bins, bin_prims, Binned};
+use super::binning::{best_of_bins, bin_prims, Binned, BIN_COUNTERS};
 use super::memory::{grow_to, Charged};
 use super::prims::Input;
 use super::small::SmallScratch;
@@ -124,8 +124,8 @@ impl Workspace {
         self.small.reserve(sweep_threshold);
         self.nodes.reset();
         self.leaf_prims.reset();
-        if self.counts.len() < 6 * bins {
-            self.counts.resize(6 * bins, 0);
+        if self.counts.len() < BIN_COUNTERS * bins {
+            self.counts.resize(BIN_COUNTERS * bins, 0);
         }
         self.sweep.reserve(sweep_threshold);
         Ok(())
