@@ -371,7 +371,17 @@ impl Builder {
         match self.parallel_pool(state, n)? {
             // Every stage on the workers: bounds, clustering, subtrees, merge.
             Some(pool) => {
-                let scene = parallel::parallel_bounds(&pool, n, bounds, &mut state.boxes);
+                // A mesh's boxes from its triangles without a call through
+                // `bounds` for each (the same boxes).
+                let scene = match tris {
+                    Some(tris) => parallel::parallel_bounds(
+                        &pool,
+                        n,
+                        |i| Aabb::of_triangle(&tris[i]),
+                        &mut state.boxes,
+                    ),
+                    None => parallel::parallel_bounds(&pool, n, bounds, &mut state.boxes),
+                };
                 lap(&mut clock, "bounds", report::PhaseKind::DataParallel);
                 let plan = parallel::Plan {
                     threads: self.planned_threads(&pool),
@@ -394,7 +404,10 @@ impl Builder {
             }
             // Small or single-threaded: one worker, no hand-off.
             None => {
-                let scene = state.boxes.fill(n, bounds);
+                let scene = match tris {
+                    Some(tris) => state.boxes.fill(n, |i| Aabb::of_triangle(&tris[i])),
+                    None => state.boxes.fill(n, bounds),
+                };
                 lap(&mut clock, "bounds", report::PhaseKind::Serial);
                 let serial = state
                     .serial
@@ -480,7 +493,8 @@ impl State {
 }
 
 /// What a build reads its primitives from: their count, each one's box,
-/// and for a mesh its triangles.
+/// and for a mesh its triangles (whose boxes `bounds` then gives, which the
+/// bounds pass computes itself, without a call through `bounds` each).
 #[derive(Clone, Copy)]
 struct Source<'a> {
     n: usize,

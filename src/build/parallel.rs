@@ -352,7 +352,7 @@ fn spawn_levels(config: &BuildConfig, n: usize, regions: usize) -> usize {
 pub(crate) fn parallel_bounds(
     pool: &WorkerPool,
     n: usize,
-    bounds: &(dyn Fn(usize) -> Aabb + Sync),
+    bounds: impl Fn(usize) -> Aabb + Sync,
     boxes: &mut PrimBoxes,
 ) -> Aabb {
     boxes.resize(n);
