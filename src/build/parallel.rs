@@ -797,10 +797,12 @@ fn merge(
     }
     meter.charge(total_nodes * 8 + total_prims * 4)?;
     let [node_room, prim_room] = chunks.room();
-    out.nodes.clear();
+    // Every element is written below (the blocks partition the tree): the
+    // last frame's are overwritten, not cleared first.
+    out.nodes.truncate(total_nodes);
     reserve_in_tree(&mut out.nodes, total_nodes, node_room);
     out.nodes.resize(total_nodes, Node::default());
-    out.prim_indices.clear();
+    out.prim_indices.truncate(total_prims);
     reserve_in_tree(&mut out.prim_indices, total_prims, prim_room);
     out.prim_indices.resize(total_prims, 0);
     out.bounds = scene;
