@@ -10,7 +10,7 @@
 //! floor(log10 N))`, and scales the counts back.
 
 use glam::{BVec4A, Vec3A, Vec4};
-use kdray_runtime::{prefetch, truncate4};
+use kdray_runtime::{prefetch, truncate4_shl};
 
 use super::prims::{PrimBox, PrimBoxes, PREFETCH_AHEAD};
 use super::split::{AxesCost, AxisCost, Best, LaneBest, Params};
@@ -69,6 +69,7 @@ pub(super) struct Binned {
 /// one unused, its max-bins on x, y and z, one unused; so a bin's three
 /// min-bins (and its three max-bins) load as one vector.
 pub(super) const BIN_COUNTERS: usize = 8;
+const _: () = assert!(BIN_COUNTERS.is_power_of_two());
 
 /// Bin the boxes of `prims` (geometry box `geom`) by min-max binning on all
 /// three axes into `counts` (at least `BIN_COUNTERS * bins` entries), for
@@ -123,13 +124,12 @@ fn bin_with<const B: usize>(
     // In range, so the cast truncates: one conversion of the three lanes,
     // then each bin's first counter (times `BIN_COUNTERS`, in the lanes).
     let first_counter = |x: Vec3A| {
-        truncate4(
+        truncate4_shl::<{ BIN_COUNTERS.trailing_zeros() as i32 }>(
             ((x - origin) * scale)
                 .clamp(Vec3A::ZERO, top)
                 .extend(0.0)
                 .into(),
         )
-        .map(|i| i * BIN_COUNTERS as u32)
     };
     // A bin's first counter as the counters take it: in range already
     // (clamped), so with `B` known (a power of two) the mask only tells the
