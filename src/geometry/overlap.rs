@@ -36,7 +36,10 @@ pub fn triangle_touches_box(tri: &[Vec3; 3], b: &Aabb) -> bool {
 /// A corner of the triangle inside a child answers for it at once (the
 /// triangle certainly reaches it, so the test would say so too); the test
 /// runs only for a child that holds none of the corners.
-#[inline]
+///
+/// Inlined into the splitting passes: a call would spill their vector
+/// registers around every straddler, and the corners answer for most.
+#[inline(always)]
 pub fn straddler_sides(tri: &[Vec3; 3], cell: &Aabb, axis: usize, pos: f32) -> (bool, bool) {
     let (lo, hi) = (Vec3A::from(cell.min), Vec3A::from(cell.max));
     let plane = Vec3A::splat(pos);
@@ -62,7 +65,7 @@ pub fn straddler_sides(tri: &[Vec3; 3], cell: &Aabb, axis: usize, pos: f32) -> (
 
 /// The test of [`triangle_touches_box`], leaving out the edges crossed with
 /// box axis `skip`.
-#[inline]
+#[inline(never)]
 fn touches(tri: &[Vec3; 3], b: &Aabb, skip: Option<usize>) -> bool {
     let (lo, hi) = (Vec3A::from(b.min), Vec3A::from(b.max));
     let v = tri.map(Vec3A::from);
