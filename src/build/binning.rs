@@ -1,7 +1,8 @@
 //! Min-max binning and the SAH over bins (paper, sections 3.3 and 3.4).
 //!
-//! Each axis of the node's geometry box gets two arrays of `bins` counters:
-//! a primitive adds one to the min-bin holding its (clipped) lower bound and
+//! Each axis of the node's geometry box gets two sets of `bins` counters
+//! (laid out a bin's six in one row, [`BIN_COUNTERS`]): a primitive adds
+//! one to the min-bin holding its (clipped) lower bound and
 //! one to the max-bin holding its upper bound. The number of primitives left
 //! of the boundary between bins `i - 1` and `i` is then the prefix sum of
 //! the min-bins below `i`, and the number right of it the suffix sum of the
@@ -152,6 +153,7 @@ fn bin_with<const B: usize>(
         let b = &boxes[p as usize];
         binned += 1;
         let (lo, hi) = (first_counter(b.lo), first_counter(b.hi));
+        // A bin's row: min-bins on x, y, z at 0..3, max-bins at 4..7.
         counts[at(lo[0])] += 1;
         counts[at(lo[1]) + 1] += 1;
         counts[at(lo[2]) + 2] += 1;
@@ -244,7 +246,7 @@ pub(super) fn best_of_bins(
         }
         // The inner bin boundaries, after the planes above.
         let step = step[a];
-        lanes.keep_lane_in(a, a, &mut best, |at| lo_edge + step * at);
+        lanes.keep_axis_in(a, &mut best, |at| lo_edge + step * at);
     }
     best
 }

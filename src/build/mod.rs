@@ -237,11 +237,7 @@ impl Builder {
         let mut state = self.state.lock();
         let state = &mut *state;
         let bounds = |i: usize| prims.bounds(i);
-        let source = Source {
-            n,
-            bounds: &bounds,
-            tris: None,
-        };
+        let source = Source::Boxes { n, bounds: &bounds };
         self.build_locked(state, source, tree, None)
     }
 
@@ -316,12 +312,7 @@ impl Builder {
         }
         // The boxes from the copied triangles, read in order, not through
         // the mesh's index list again: a third less time on bunny-1M.
-        let tris = &tree.triangles;
-        let source = Source {
-            n,
-            bounds: &|i| Aabb::of_triangle(&tris[i]),
-            tris: Some(tris),
-        };
+        let source = Source::Triangles(&tree.triangles);
         self.build_locked(state, source, &mut tree.topo, clock)
     }
 
@@ -350,7 +341,7 @@ impl Builder {
     ) -> Result<(), Error> {
         // The input's boxes (24 bytes a primitive) are the first charge.
         let meter = MemoryMeter::new(self.config.memory_budget);
-        meter.charge(source.n.saturating_mul(24))?;
+        meter.charge(source.len().saturating_mul(24))?;
         let result = self.build_metered(state, source, &meter, out, clock);
         if result.is_err() {
             // Never leave a half-built tree behind.
@@ -367,21 +358,12 @@ impl Builder {
         out: &mut NodeTree,
         mut clock: Option<&mut Clock>,
     ) -> Result<(), Error> {
-        let Source { n, bounds, tris } = source;
-        match self.parallel_pool(state, n)? {
+        let (n, tris) = (source.len(), source.triangles());
+        let pool = self.parallel_pool(state, n)?;
+        let scene = source.fill_boxes(pool.as_deref(), &mut state.boxes);
+        match pool {
             // Every stage on the workers: bounds, clustering, subtrees, merge.
             Some(pool) => {
-                // A mesh's boxes from its triangles without a call through
-                // `bounds` for each (the same boxes).
-                let scene = match tris {
-                    Some(tris) => parallel::parallel_bounds(
-                        &pool,
-                        n,
-                        |i| Aabb::of_triangle(&tris[i]),
-                        &mut state.boxes,
-                    ),
-                    None => parallel::parallel_bounds(&pool, n, bounds, &mut state.boxes),
-                };
                 lap(&mut clock, "bounds", report::PhaseKind::DataParallel);
                 let plan = parallel::Plan {
                     threads: self.planned_threads(&pool),
@@ -404,10 +386,6 @@ impl Builder {
             }
             // Small or single-threaded: one worker, no hand-off.
             None => {
-                let scene = match tris {
-                    Some(tris) => state.boxes.fill(n, |i| Aabb::of_triangle(&tris[i])),
-                    None => state.boxes.fill(n, bounds),
-                };
                 lap(&mut clock, "bounds", report::PhaseKind::Serial);
                 let serial = state
                     .serial
@@ -492,14 +470,61 @@ impl State {
     }
 }
 
-/// What a build reads its primitives from: their count, each one's box,
-/// and for a mesh its triangles (whose boxes `bounds` then gives, which the
-/// bounds pass computes itself, without a call through `bounds` each).
+/// What a build reads its primitives from.
 #[derive(Clone, Copy)]
-struct Source<'a> {
-    n: usize,
-    bounds: &'a (dyn Fn(usize) -> Aabb + Sync),
-    tris: Option<&'a [[Vec3; 3]]>,
+enum Source<'a> {
+    /// `n` primitives, each one's box from `bounds`.
+    Boxes {
+        n: usize,
+        bounds: &'a (dyn Fn(usize) -> Aabb + Sync),
+    },
+    /// A mesh's triangles (copied), each one's box its triangle's.
+    Triangles(&'a [[Vec3; 3]]),
+}
+
+impl Source<'_> {
+    /// How many primitives there are.
+    fn len(&self) -> usize {
+        match *self {
+            Source::Boxes { n, .. } => n,
+            Source::Triangles(tris) => tris.len(),
+        }
+    }
+
+    /// The triangles, for a mesh.
+    fn triangles(&self) -> Option<&[[Vec3; 3]]> {
+        match *self {
+            Source::Boxes { .. } => None,
+            Source::Triangles(tris) => Some(tris),
+        }
+    }
+
+    /// Fill `boxes` with every primitive's box, on `pool`'s workers if
+    /// given; returns the scene box. A mesh's boxes come from its triangles
+    /// with the box function inlined, not called through a `dyn` each.
+    fn fill_boxes(self, pool: Option<&WorkerPool>, boxes: &mut PrimBoxes) -> Aabb {
+        #[inline(always)]
+        fn fill(
+            pool: Option<&WorkerPool>,
+            n: usize,
+            bounds: impl Fn(usize) -> Aabb + Sync,
+            boxes: &mut PrimBoxes,
+        ) -> Aabb {
+            match pool {
+                Some(pool) => parallel::parallel_bounds(pool, n, bounds, boxes),
+                None => boxes.fill(n, bounds),
+            }
+        }
+        match self {
+            Source::Boxes { n, bounds } => fill(pool, n, bounds, boxes),
+            Source::Triangles(tris) => fill(
+                pool,
+                tris.len(),
+                move |i| Aabb::of_triangle(&tris[i]),
+                boxes,
+            ),
+        }
+    }
 }
 
 /// Build the node tree over `input` on one worker into `out`.

@@ -357,11 +357,11 @@ impl AxesCost {
     }
 }
 
-/// The cheapest of planes costed four lanes at a time, as [`Best`] keeps
-/// them plane by plane: each lane keeps its cheapest plane and its cheapest
-/// with both sides full, the first of equal costs (planes come to a lane in
+/// The cheapest of planes costed one axis a lane, as [`Best`] keeps them
+/// plane by plane: each lane keeps its cheapest plane and its cheapest with
+/// both sides full, the first of equal costs (planes come to a lane in
 /// order), by an order key `at` that gives the plane back
-/// ([`LaneBest::keep_lane_in`]).
+/// ([`LaneBest::keep_axis_in`]).
 #[derive(Clone, Copy, Debug)]
 pub(super) struct LaneBest {
     any_cost: Vec4,
@@ -394,32 +394,26 @@ impl LaneBest {
         self.full_at = Vec4::select(cheaper, at, self.full_at);
     }
 
-    /// Keep lane `lane`'s cheapest planes, on `axis`, in `best`, as if each
-    /// of the lane's planes had been offered to it in order; `pos_of` gives
-    /// a plane's position from its order key (the lanes keep only the key,
-    /// one select fewer a plane).
+    /// Keep the cheapest planes of lane `axis`, planes on that axis, in
+    /// `best`, as if each of the lane's planes had been offered to it in
+    /// order; `pos_of` gives a plane's position from its order key (the
+    /// lanes keep only the key, one select fewer a plane).
     #[inline]
-    pub(super) fn keep_lane_in(
-        &self,
-        lane: usize,
-        axis: usize,
-        best: &mut Best,
-        pos_of: impl Fn(f32) -> f32,
-    ) {
-        let cost = self.any_cost[lane];
+    pub(super) fn keep_axis_in(&self, axis: usize, best: &mut Best, pos_of: impl Fn(f32) -> f32) {
+        let cost = self.any_cost[axis];
         if cost < best.any.cost {
             best.any = Split {
                 axis,
-                pos: pos_of(self.any_at[lane]),
+                pos: pos_of(self.any_at[axis]),
                 cost,
-                empty: self.any_empty.test(lane),
+                empty: self.any_empty.test(axis),
             };
         }
-        let cost = self.full_cost[lane];
+        let cost = self.full_cost[axis];
         if cost < best.full.cost {
             best.full = Split {
                 axis,
-                pos: pos_of(self.full_at[lane]),
+                pos: pos_of(self.full_at[axis]),
                 cost,
                 empty: false,
             };
