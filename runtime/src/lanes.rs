@@ -63,9 +63,122 @@ pub fn truncate4_shl<const SHIFT: i32>(v: [f32; 4]) -> [u32; 4] {
     }
 }
 
+/// Four `f32` lanes laid out as an SSE register is: 16-byte aligned, so a
+/// compare reads them straight from memory.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C, align(16))]
+pub struct Lanes4(pub [f32; 4]);
+
+/// For each lane `p` of `planes`, over the pairs of `from` and `below`
+/// (as far as the shorter goes): how many `from` lanes it reaches (`p >=
+/// from`) and how many `below` lanes lie above it (`p < below`), each count
+/// as an `f32`. In three SSE2 instructions a compare on x86_64 (a copy, the
+/// compare reading its threshold from memory, an integer subtract of the
+/// all-ones mask), where a portable count takes a compare, a select and a
+/// float add on a chain of float adds. Lanes must not be NaN (the compares
+/// are the negated ones, `!(p < from)`, which read from memory).
+///
+/// ```
+/// use kdray_runtime::{count_sides4, Lanes4};
+/// let from = [Lanes4([1.0; 4]), Lanes4([2.0; 4])];
+/// let below = [Lanes4([3.0; 4]), Lanes4([2.5; 4])];
+/// let (reached, above) = count_sides4([0.0, 1.0, 2.0, 3.0], &from, &below);
+/// assert_eq!(reached, [0.0, 1.0, 2.0, 2.0]);
+/// assert_eq!(above, [2.0, 2.0, 2.0, 0.0]);
+/// ```
+#[inline(always)]
+pub fn count_sides4(planes: [f32; 4], from: &[Lanes4], below: &[Lanes4]) -> ([f32; 4], [f32; 4]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{
+            __m128, __m128i, _mm_castps_si128, _mm_cmplt_ps, _mm_cmpnlt_ps, _mm_cvtepi32_ps,
+            _mm_setzero_si128, _mm_sub_epi32,
+        };
+        // SAFETY: the intrinsics need SSE2, which every x86_64 CPU has (it
+        // is in the target's baseline features), and they only compute on
+        // their operands. The transmutes are between types of 16 bytes
+        // whose every bit pattern is valid (four `f32` lanes, aligned or
+        // not, and SSE registers); `Lanes4` is `repr(C)` over `[f32; 4]`.
+        unsafe {
+            let p = std::mem::transmute::<[f32; 4], __m128>(planes);
+            let (mut reached, mut above) = (_mm_setzero_si128(), _mm_setzero_si128());
+            let count = |reached: &mut __m128i, above: &mut __m128i, f: &Lanes4, b: &Lanes4| {
+                let f = std::mem::transmute::<Lanes4, __m128>(*f);
+                let b = std::mem::transmute::<Lanes4, __m128>(*b);
+                // A true lane is all ones, -1: subtracting it counts it.
+                *reached = _mm_sub_epi32(*reached, _mm_castps_si128(_mm_cmpnlt_ps(p, f)));
+                *above = _mm_sub_epi32(*above, _mm_castps_si128(_mm_cmplt_ps(p, b)));
+            };
+            // Four pairs a turn: a quarter of the loop's branches.
+            let pairs = from.len().min(below.len());
+            let (from, below) = (&from[..pairs], &below[..pairs]);
+            let (from4, below4) = (from.chunks_exact(4), below.chunks_exact(4));
+            let (from_rest, below_rest) = (from4.remainder(), below4.remainder());
+            for (f, b) in from4.zip(below4) {
+                for k in 0..4 {
+                    count(&mut reached, &mut above, &f[k], &b[k]);
+                }
+            }
+            for (f, b) in from_rest.iter().zip(below_rest) {
+                count(&mut reached, &mut above, f, b);
+            }
+            let lanes = |c: __m128i| std::mem::transmute::<__m128, [f32; 4]>(_mm_cvtepi32_ps(c));
+            (lanes(reached), lanes(above))
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        count_sides4_portable(planes, from, below)
+    }
+}
+
+/// [`count_sides4`] lane by lane.
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+fn count_sides4_portable(
+    planes: [f32; 4],
+    from: &[Lanes4],
+    below: &[Lanes4],
+) -> ([f32; 4], [f32; 4]) {
+    let (mut reached, mut above) = ([0u32; 4], [0u32; 4]);
+    for (f, b) in from.iter().zip(below) {
+        for k in 0..4 {
+            reached[k] += u32::from(planes[k] >= f.0[k]);
+            above[k] += u32::from(planes[k] < b.0[k]);
+        }
+    }
+    (reached.map(|c| c as f32), above.map(|c| c as f32))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The vector count is the lane-by-lane count: on thresholds equal to
+    /// the planes, one float off, infinite, and of every sign.
+    #[test]
+    fn side_counts_are_lane_by_lane_counts() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            // A few values only, so that equal lanes are common.
+            [-2.0, -0.0, 0.0, 1.0, 1.0f32.next_up(), 3.5, f32::INFINITY][(seed % 7) as usize]
+        };
+        for n in 0..40 {
+            let planes = [next(), next(), next(), next()];
+            let from: Vec<Lanes4> = (0..n)
+                .map(|_| Lanes4([next(), next(), next(), next()]))
+                .collect();
+            let below: Vec<Lanes4> = (0..n + 3)
+                .map(|_| Lanes4([next(), next(), next(), next()]))
+                .collect();
+            assert_eq!(
+                count_sides4(planes, &from, &below),
+                count_sides4_portable(planes, &from, &below)
+            );
+        }
+    }
 
     /// The shifted truncation is the truncation, shifted: on whole and
     /// fractional lanes across the range the binning passes use.

@@ -14,6 +14,7 @@
 mod binning;
 mod cluster;
 mod config;
+mod direct;
 mod memory;
 mod parallel;
 mod prims;

@@ -4,6 +4,11 @@
 //! Havran's O(N log N) scheme, on boxes clipped to the cells), so no node
 //! below the root sorts again.
 //!
+//! A node of at most [`DIRECT_MAX`](super::direct::DIRECT_MAX) primitives,
+//! a subtree's root or a node below, goes to the direct builder of
+//! `direct.rs`, which counts each plane's sides without events and builds
+//! the same subtree.
+//!
 //! It builds exactly the tree that sweeping every node afresh builds
 //! ([`find_split_sweep`](super::sweep::find_split_sweep) and the splitting
 //! pass of `split.rs`): the same candidates in the same order, the same
@@ -23,13 +28,13 @@
 //! misses one child is clipped the same way in the child it goes to.
 
 use super::prims::PrimBox;
-use super::split::{Best, Split};
+use super::split::Best;
 use super::subtree::{Spawn, Subtree, Workspace};
 use super::sweep::{
     event, event_kind, event_local, event_pos, push_box_events, sweep_axis, END, START,
 };
 use crate::geometry::{straddler_sides, Aabb};
-use crate::kdtree::{Node, MAX_NODE_FIELD};
+use crate::kdtree::Node;
 use crate::Error;
 use kdray_runtime::Span;
 
@@ -53,6 +58,9 @@ pub(super) struct SmallScratch {
     hi: Vec<f32>,
     /// Which children each primitive of the node being split goes to.
     side: Vec<u8>,
+    /// Each primitive's place among the primitives of the node handed to
+    /// the direct builder.
+    place: Vec<u32>,
     /// The straddlers of the node being split that go left, and those that
     /// go right.
     clip_left: Vec<u32>,
@@ -82,6 +90,9 @@ impl SmallScratch {
         if self.side.len() < n {
             self.side.resize(n, 0);
         }
+        if self.place.len() < n {
+            self.place.resize(n, 0);
+        }
         let words = n.div_ceil(64);
         if self.leaf_bits.len() < words {
             self.leaf_bits.resize(words, 0);
@@ -94,7 +105,8 @@ impl SmallScratch {
             + self.hi.capacity()
             + self.clip_left.capacity()
             + self.clip_right.capacity()
-            + self.leaf.capacity())
+            + self.leaf.capacity()
+            + self.place.capacity())
             * 4
             + self.leaf_bits.capacity() * 8
             + self.side.capacity()
@@ -131,6 +143,15 @@ impl<S: Spawn> Subtree<'_, S> {
     ) -> Result<(), Error> {
         let n = span.len();
         let boxes = self.input.boxes.as_slice();
+        let cell_box = PrimBox::from(cell);
+        if n <= self.params.direct_max {
+            let Workspace { stacks, direct, .. } = &mut *self.ws;
+            let mut root = direct.root();
+            for &p in stacks[stack].get(span) {
+                root.push(p, boxes[p as usize].clip(&cell_box));
+            }
+            return self.direct_node(0, cell, n, depth, dup);
+        }
         let Workspace {
             stacks,
             events,
@@ -142,7 +163,6 @@ impl<S: Spawn> Subtree<'_, S> {
         // The events of every axis, clipped to the cell, each list sorted.
         let mut ev_span = events.alloc(6 * n);
         let buf = events.get_mut(ev_span);
-        let cell_box = PrimBox::from(cell);
         let mut len = [0; 3];
         let mut at = 0;
         for (a, len) in len.iter_mut().enumerate() {
@@ -177,6 +197,10 @@ impl<S: Spawn> Subtree<'_, S> {
         let params = self.params;
         if n <= params.max_leaf_prims || depth >= params.max_depth {
             return self.small_leaf(&ev);
+        }
+        if n <= params.direct_max {
+            self.direct_from_events(&ev);
+            return self.direct_node(0, cell, n, depth, dup);
         }
         // The sweep, over the lists as they are.
         let inv_area = 1.0 / cell.surface_area();
@@ -264,18 +288,15 @@ impl<S: Spawn> Subtree<'_, S> {
         // Move the plane into the empty space between the children, to the
         // end with the lower SAH (as the splitting pass does, and as it does
         // not when a straddler went to one side only).
-        let gap_lo = if nl > 0 { left_top } else { cell.min[axis] };
-        let gap_hi = if nr > 0 { right_bottom } else { cell.max[axis] };
-        if gap_lo < gap_hi && !culled {
-            let mut best = Split::INVALID;
-            for cand in [gap_lo, gap_hi, pos] {
-                best.keep_better(
-                    params.candidate(&cell, inv_area, axis, cand, nl as f32, nr as f32),
-                );
-            }
-            if best.is_valid() {
-                pos = best.pos;
-            }
+        if !culled {
+            pos = params.plane_in_gap(
+                &cell,
+                inv_area,
+                axis,
+                pos,
+                (nl, nr),
+                (left_top, right_bottom),
+            );
         }
         // The children's lists: a child that gets every primitive, none of
         // them clipped, gets the node's lists as they are, the other none.
@@ -321,6 +342,40 @@ impl<S: Spawn> Subtree<'_, S> {
         Ok(())
     }
 
+    /// Put the node of `ev` in the direct builder's first slab: its
+    /// primitives in increasing order, each box's bounds from its events.
+    fn direct_from_events(&mut self, ev: &Events) {
+        let Workspace {
+            events,
+            small,
+            direct,
+            ..
+        } = &mut *self.ws;
+        let lists = events.get(ev.span);
+        let mut root = direct.root();
+        let SmallScratch {
+            ids,
+            place,
+            leaf_bits,
+            ..
+        } = small;
+        in_order(&lists[ev.axis(0)], ids.len(), leaf_bits, |l| {
+            place[l] = root.len() as u32;
+            root.push(ids[l], PrimBox::default());
+        });
+        for a in 0..3 {
+            for &e in &lists[ev.axis(a)] {
+                let at = small.place[event_local(e) as usize] as usize;
+                let pos = event_pos(e);
+                match event_kind(e) {
+                    START => root.set(at, a, Some(pos), None),
+                    END => root.set(at, a, None, Some(pos)),
+                    _ => root.set(at, a, Some(pos), Some(pos)),
+                }
+            }
+        }
+    }
+
     /// A leaf of the node's primitives (of `ev`, in increasing order).
     fn small_leaf(&mut self, ev: &Events) -> Result<(), Error> {
         let offset = self.ws.leaf_prims.len() - self.prim_base;
@@ -337,32 +392,36 @@ impl<S: Spawn> Subtree<'_, S> {
             // list (`ids`) is in increasing order, as every index list is
             // (a subsequence of the primitives). No comparison sort.
             let lists = events.get(ev.span);
-            let bits = &mut small.leaf_bits;
-            for &e in &lists[ev.axis(0)] {
-                let l = event_local(e) as usize;
-                bits[l / 64] |= u64::from(event_kind(e) != END) << (l % 64);
-            }
-            let words = small.ids.len().div_ceil(64);
-            for (w, word) in bits[..words].iter_mut().enumerate() {
-                while *word != 0 {
-                    let b = word.trailing_zeros() as usize;
-                    small.leaf.push(small.ids[w * 64 + b]);
-                    *word &= *word - 1;
-                }
-            }
+            let SmallScratch {
+                ids,
+                leaf,
+                leaf_bits,
+                ..
+            } = small;
+            in_order(&lists[ev.axis(0)], ids.len(), leaf_bits, |l| {
+                leaf.push(ids[l])
+            });
             debug_assert!(small.leaf.is_sorted());
         }
         let count = small.leaf.len();
         leaf_prims.extend_from_slice(&small.leaf);
-        if offset + count > u32::MAX as usize || count > MAX_NODE_FIELD as usize {
-            return Err(Error::ResourceLimit {
-                what: "primitive references",
-                limit: u32::MAX as u64,
-                requested: (offset + count) as u64,
-            });
+        self.push_leaf(offset, count)
+    }
+}
+
+/// Call `f` with the local index of every primitive of the event list
+/// `list` (one axis's), in increasing order, through the bit set `bits`
+/// of `locals` bits (left all zero), one bit a local index.
+fn in_order(list: &[u64], locals: usize, bits: &mut [u64], mut f: impl FnMut(usize)) {
+    for &e in list {
+        let l = event_local(e) as usize;
+        bits[l / 64] |= u64::from(event_kind(e) != END) << (l % 64);
+    }
+    for (w, word) in bits[..locals.div_ceil(64)].iter_mut().enumerate() {
+        while *word != 0 {
+            f(w * 64 + word.trailing_zeros() as usize);
+            *word &= *word - 1;
         }
-        self.push_node(Node::leaf(offset as u32, count as u32))?;
-        Ok(())
     }
 }
 

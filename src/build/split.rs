@@ -129,6 +129,10 @@ pub(super) struct Params {
     pub skipping: bool,
     /// Exact SAH at or below this many primitives.
     pub sweep_threshold: usize,
+    /// The direct builder's nodes: at most this many primitives (see
+    /// `direct.rs`; below the sweep threshold, and at most
+    /// [`DIRECT_MAX`](super::direct::DIRECT_MAX)).
+    pub direct_max: usize,
     /// Leaf at or below this many primitives.
     pub max_leaf_prims: usize,
     /// Deepest leaf.
@@ -151,6 +155,7 @@ impl Params {
             bins: config.bins,
             skipping: config.skipping,
             sweep_threshold: config.sweep_threshold,
+            direct_max: super::direct::DIRECT_MAX,
             max_leaf_prims: config.max_leaf_prims,
             max_depth: config.max_depth_for(n),
             max_duplication: config.max_duplication,
@@ -191,6 +196,40 @@ impl Params {
             pos,
             cost: sah_cost(self, cell, inv_area, axis, pos, left, right),
             empty: left == 0.0 || right == 0.0,
+        }
+    }
+}
+
+impl Params {
+    /// The plane at `pos` on `axis` of `cell`, with `nl` and `nr` primitives
+    /// on its sides whose boxes end at `left_top` on the left and start at
+    /// `right_bottom` on the right, moved into the empty space between them
+    /// when there is some: to the end of the gap, or the plane itself, that
+    /// costs least, of equal costs the first of those.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub(super) fn plane_in_gap(
+        &self,
+        cell: &Aabb,
+        inv_area: f32,
+        axis: usize,
+        pos: f32,
+        (nl, nr): (usize, usize),
+        (left_top, right_bottom): (f32, f32),
+    ) -> f32 {
+        let gap_lo = if nl > 0 { left_top } else { cell.min[axis] };
+        let gap_hi = if nr > 0 { right_bottom } else { cell.max[axis] };
+        if gap_lo >= gap_hi {
+            return pos;
+        }
+        let mut best = Split::INVALID;
+        for cand in [gap_lo, gap_hi, pos] {
+            best.keep_better(self.candidate(cell, inv_area, axis, cand, nl as f32, nr as f32));
+        }
+        if best.is_valid() {
+            best.pos
+        } else {
+            pos
         }
     }
 }
@@ -332,6 +371,23 @@ impl AxesCost {
             traversal: params.cost.cost_traversal,
             intersect: params.cost.cost_intersect,
             empty_factor: params.empty_factor,
+            inv_area,
+        }
+    }
+
+    /// The costs on `axis` of `cell` in every lane: what [`AxisCost::new`]
+    /// holds, for four planes on one axis.
+    #[inline]
+    pub(super) fn on_axis(params: &Params, cell: &Aabb, inv_area: f32, axis: usize) -> AxesCost {
+        let one = AxisCost::new(params, cell, inv_area, axis);
+        AxesCost {
+            cmin: Vec4::splat(one.cmin),
+            cmax: Vec4::splat(one.cmax),
+            face: Vec4::splat(one.face),
+            ring: Vec4::splat(one.ring),
+            traversal: one.traversal,
+            intersect: one.intersect,
+            empty_factor: one.empty_factor,
             inv_area,
         }
     }
@@ -523,7 +579,7 @@ pub(super) fn split_prims(
 
 /// Lane `A` of `v`.
 #[inline(always)]
-fn lane<const A: usize>(v: Vec3A) -> f32 {
+pub(super) fn lane<const A: usize>(v: Vec3A) -> f32 {
     match A {
         0 => v.x,
         1 => v.y,
@@ -596,27 +652,13 @@ fn split_on<const A: usize>(
     // straddler went to one side only: its box reaches past the plane, and
     // the children's geometry, clipped at the plane, would no longer bound
     // their boxes in the moved cells.
-    let gap_lo = if nl > 0 {
-        left_geom.bounds.max[axis]
+    let best_pos = if culled {
+        pos
     } else {
-        cell.min[axis]
-    };
-    let gap_hi = if nr > 0 {
-        right_geom.bounds.min[axis]
-    } else {
-        cell.max[axis]
-    };
-    let mut best_pos = pos;
-    if gap_lo < gap_hi && !culled {
         let inv_area = 1.0 / cell.surface_area();
-        let mut best = Split::INVALID;
-        for cand in [gap_lo, gap_hi, pos] {
-            best.keep_better(params.candidate(cell, inv_area, axis, cand, nl as f32, nr as f32));
-        }
-        if best.is_valid() {
-            best_pos = best.pos;
-        }
-    }
+        let tops = (left_geom.bounds.max[axis], right_geom.bounds.min[axis]);
+        params.plane_in_gap(cell, inv_area, axis, pos, (nl, nr), tops)
+    };
     Partition {
         pos: best_pos,
         left: nl,

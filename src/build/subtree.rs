@@ -18,6 +18,7 @@ use std::sync::Arc;
 use kdray_runtime::{ChunkPool, ChunkReserve, ChunkStack, Span};
 
 use super::binning::{best_of_bins, bin_prims, Binned, BIN_COUNTERS};
+use super::direct::DirectScratch;
 use super::memory::{grow_to, Charged};
 use super::prims::Input;
 use super::small::SmallScratch;
@@ -62,6 +63,8 @@ pub(super) struct Workspace {
     pub events: ChunkStack<u64>,
     /// The small-node builder's per-primitive scratch.
     pub small: SmallScratch,
+    /// The direct builder's slabs (see `direct.rs`).
+    pub direct: DirectScratch,
     /// The live elements each index-list stack, and the event stack, is kept
     /// room for (in its first chunk).
     stack_room: [usize; 2],
@@ -122,6 +125,7 @@ impl Workspace {
             self.stack_room[1] = room;
         }
         self.small.reserve(sweep_threshold);
+        self.direct.reserve();
         self.nodes.reset();
         self.leaf_prims.reset();
         if self.counts.len() < BIN_COUNTERS * bins {
@@ -143,6 +147,7 @@ impl Workspace {
             + self.sweep.capacity_bytes()
             + self.events.capacity_bytes()
             + self.small.capacity_bytes()
+            + self.direct.capacity_bytes()
     }
 }
 
@@ -184,6 +189,7 @@ impl SharedChunks {
             sweep: SweepScratch::default(),
             events: ChunkStack::new(EVENT_CHUNK),
             small: SmallScratch::default(),
+            direct: DirectScratch::default(),
             stack_room: [0; 2],
         }
     }
@@ -523,14 +529,20 @@ impl<S: Spawn> Subtree<'_, S> {
             stacks, leaf_prims, ..
         } = &mut *self.ws;
         leaf_prims.extend_from_slice(stacks[stack].get(span));
-        if offset + span.len() > u32::MAX as usize || span.len() > MAX_NODE_FIELD as usize {
+        self.push_leaf(offset, span.len())
+    }
+
+    /// The leaf node of the `count` references just added to the leaf
+    /// references at local `offset`.
+    pub(super) fn push_leaf(&mut self, offset: usize, count: usize) -> Result<(), Error> {
+        if offset + count > u32::MAX as usize || count > MAX_NODE_FIELD as usize {
             return Err(Error::ResourceLimit {
                 what: "primitive references",
                 limit: u32::MAX as u64,
-                requested: (offset + span.len()) as u64,
+                requested: (offset + count) as u64,
             });
         }
-        self.push_node(Node::leaf(offset as u32, span.len() as u32))?;
+        self.push_node(Node::leaf(offset as u32, count as u32))?;
         Ok(())
     }
 }

@@ -1,0 +1,536 @@
+//! The direct builder of the smallest nodes: in a node of at most
+//! [`DIRECT_MAX`] primitives every candidate plane's sides are counted
+//! directly, four planes a vector against each box in turn, with no sort,
+//! no event list and no branch on the data; the children's boxes are the
+//! node's clipped to the child cells.
+//!
+//! It builds exactly the tree of the event builder of `small.rs` (and so of
+//! sweeping every node afresh): the same candidates (every clipped box
+//! boundary strictly inside the cell, and a plane one ulp inside a face
+//! where boxes lie flat in it), the same counts (left when `lo < pos` or
+//! the box lies in the plane, right when `hi > pos`), the same cost in the
+//! same operations, and of equal costs the one the sweep meets first: the
+//! lower axis, then the face plane at the cell's low end, then the lower
+//! position, then the face plane at the high end. Leaves list their
+//! primitives in increasing order, as the node's boxes are kept in the
+//! order of the list the small subtree started from.
+
+use std::hint::select_unpredictable;
+
+use glam::{BVec4A, Vec3A, Vec4};
+use kdray_runtime::{count_sides4, Lanes4};
+
+use super::prims::PrimBox;
+use super::split::{lane, AxesCost, AxisCost, Best, Params, Split};
+use super::subtree::{Spawn, Subtree};
+use crate::geometry::{straddler_sides, Aabb};
+use crate::kdtree::{Node, MAX_DEPTH};
+use crate::Error;
+
+/// The most primitives a node the direct builder splits may hold: the
+/// planes of a node are counted against every box, `O(n^2)` a node, which
+/// at this size costs less than sorting and sweeping events.
+pub(super) const DIRECT_MAX: usize = 32;
+
+/// Room for the candidate planes of one axis: two a box, in whole vectors
+/// of four.
+const CANDIDATES: usize = 2 * DIRECT_MAX + 4;
+
+/// The boxes of one node, clipped to its cell, with their primitives, in
+/// the order of the list the small subtree started from.
+#[derive(Clone, Copy, Debug, Default)]
+struct Slab {
+    boxes: [PrimBox; DIRECT_MAX],
+    ids: [u32; DIRECT_MAX],
+}
+
+/// The direct builder's memory, kept between frames: one slab a level of a
+/// path down a small subtree (a left child gets the slab above its
+/// parent's, a right child its parent's own), and one axis's planes and
+/// boxes laid out for the count.
+#[derive(Debug)]
+pub(super) struct DirectScratch {
+    slabs: Vec<Slab>,
+    /// Candidate positions; unused lanes at infinity, outside every cell.
+    planes: [f32; CANDIDATES],
+    /// Each box's lowest position a plane must reach to have it on its
+    /// left, broadcast: its lower bound when it is flat on the axis, else
+    /// the next float above (`pos >= left_from` is `lo < pos`, or for a
+    /// flat box `lo <= pos`).
+    left_from: [Lanes4; DIRECT_MAX],
+    /// Each box's upper bound, broadcast (`pos < hi`: it is on the right).
+    right_below: [Lanes4; DIRECT_MAX],
+}
+
+impl Default for DirectScratch {
+    fn default() -> Self {
+        DirectScratch {
+            slabs: Vec::new(),
+            planes: [f32::INFINITY; CANDIDATES],
+            left_from: [Lanes4::default(); DIRECT_MAX],
+            right_below: [Lanes4::default(); DIRECT_MAX],
+        }
+    }
+}
+
+impl DirectScratch {
+    /// Room for every level of the deepest small subtree.
+    pub(super) fn reserve(&mut self) {
+        if self.slabs.len() < MAX_DEPTH + 2 {
+            self.slabs.resize(MAX_DEPTH + 2, Slab::default());
+        }
+    }
+
+    /// Heap bytes held.
+    pub(super) fn capacity_bytes(&self) -> usize {
+        self.slabs.capacity() * std::mem::size_of::<Slab>()
+    }
+
+    /// Start a node in slab 0: no boxes yet.
+    pub(super) fn root(&mut self) -> RootWriter<'_> {
+        RootWriter {
+            slab: &mut self.slabs[0],
+            len: 0,
+        }
+    }
+
+    /// The best split of the node in slab `slot`, of `n` boxes in `cell`.
+    fn find_split(&mut self, params: &Params, cell: &Aabb, slot: usize, n: usize) -> Best {
+        let inv_area = 1.0 / cell.surface_area();
+        let mut best = Best::NONE;
+        self.axis_best::<0>(params, cell, inv_area, slot, n, &mut best);
+        self.axis_best::<1>(params, cell, inv_area, slot, n, &mut best);
+        self.axis_best::<2>(params, cell, inv_area, slot, n, &mut best);
+        best
+    }
+
+    /// The planes of axis `A`, kept in `best` as the sweep would keep them.
+    fn axis_best<const A: usize>(
+        &mut self,
+        params: &Params,
+        cell: &Aabb,
+        inv_area: f32,
+        slot: usize,
+        n: usize,
+        best: &mut Best,
+    ) {
+        let (cmin, cmax) = (cell.min[A], cell.max[A]);
+        let boxes = &self.slabs[slot].boxes[..n];
+        // The lowest top and the highest bottom: whether a box lies flat
+        // in a face of the cell.
+        let (mut low_top, mut high_bottom) = (f32::INFINITY, f32::NEG_INFINITY);
+        // The planes strictly inside the cell, each box's top only where
+        // it is not its bottom: written in turn, kept by moving on.
+        let mut planes = 0;
+        for (i, b) in boxes.iter().enumerate() {
+            let (lo, hi) = (lane::<A>(b.lo), lane::<A>(b.hi));
+            self.planes[planes] = lo;
+            planes += usize::from(lo > cmin);
+            self.planes[planes] = hi;
+            planes += usize::from((hi > lo) & (hi < cmax));
+            self.left_from[i] = Lanes4([if lo == hi { lo } else { above(lo) }; 4]);
+            self.right_below[i] = Lanes4([hi; 4]);
+            low_top = if hi < low_top { hi } else { low_top };
+            high_bottom = if lo > high_bottom { lo } else { high_bottom };
+        }
+        let end = planes.div_ceil(4) * 4;
+        self.planes[planes..end].fill(f32::INFINITY);
+        let planes = end;
+        let n32 = n as u32;
+        let axis_cost = AxisCost::new(params, cell, inv_area, A);
+        // The boxes with a bound at `face`: (lower bounds, upper bounds).
+        let at_face = |face: f32| {
+            boxes.iter().fold((0u32, 0u32), |(l, h), b| {
+                (
+                    l + u32::from(lane::<A>(b.lo) == face),
+                    h + u32::from(lane::<A>(b.hi) == face),
+                )
+            })
+        };
+        // Boxes flat in the lower face (a box whose top is there lies in
+        // it): the plane one ulp inside cuts them off. The sweep meets it
+        // first on the axis.
+        if low_top <= cmin {
+            let (lo_at_min, hi_at_min) = at_face(cmin);
+            axis_cost.keep_better(best, cmin.next_up(), lo_at_min, n32 - hi_at_min);
+        }
+        let cost = AxesCost::on_axis(params, cell, inv_area, A);
+        let mut lanes = TieBest::NONE;
+        // Whole fours of boxes: the rest reached by no plane inside.
+        let boxes4 = n.div_ceil(4) * 4;
+        self.left_from[n..boxes4].fill(Lanes4([f32::INFINITY; 4]));
+        self.right_below[n..boxes4].fill(Lanes4([f32::NEG_INFINITY; 4]));
+        let (left_from, right_below) = (&self.left_from[..boxes4], &self.right_below[..boxes4]);
+        for four in self.planes[..planes].chunks_exact(4) {
+            let pos = Vec4::from_slice(four);
+            let (left, right) = count_sides4(pos.to_array(), left_from, right_below);
+            let (left, right) = (Vec4::from_array(left), Vec4::from_array(right));
+            let empty = left.cmpeq(Vec4::ZERO) | right.cmpeq(Vec4::ZERO);
+            let c = Vec4::select(
+                cost.inside4(pos),
+                cost.cost4(pos, (left, right), empty),
+                Vec4::INFINITY,
+            );
+            lanes.add(c, pos, empty);
+        }
+        lanes.keep_in(A, best);
+        // Boxes flat in the upper face, met last.
+        if high_bottom >= cmax {
+            let (lo_at_max, hi_at_max) = at_face(cmax);
+            axis_cost.keep_better(best, cmax.next_down(), n32 - lo_at_max, hi_at_max);
+        }
+    }
+}
+
+/// Fills slab 0 with a small subtree's root.
+pub(super) struct RootWriter<'a> {
+    slab: &'a mut Slab,
+    len: usize,
+}
+
+impl RootWriter<'_> {
+    /// Add primitive `id`'s box, clipped to the cell already; boxes come in
+    /// increasing order of `id`, at most [`DIRECT_MAX`] of them.
+    #[inline]
+    pub(super) fn push(&mut self, id: u32, b: PrimBox) {
+        // Positions as the sweep's events give them back: -0 as +0.
+        self.slab.boxes[self.len] = PrimBox {
+            lo: b.lo + Vec3A::ZERO,
+            hi: b.hi + Vec3A::ZERO,
+        };
+        self.slab.ids[self.len] = id;
+        self.len += 1;
+    }
+
+    /// Set one bound on `axis` of the box at `i` (a box's bounds may come
+    /// one by one, after every box was pushed).
+    #[inline]
+    pub(super) fn set(&mut self, i: usize, axis: usize, lo: Option<f32>, hi: Option<f32>) {
+        let b = &mut self.slab.boxes[i];
+        if let Some(lo) = lo {
+            b.lo[axis] = lo + 0.0;
+        }
+        if let Some(hi) = hi {
+            b.hi[axis] = hi + 0.0;
+        }
+    }
+
+    /// The boxes pushed.
+    pub(super) fn len(&self) -> usize {
+        self.len
+    }
+}
+
+/// The next float above `x`, for finite `x` (the bit pattern one step
+/// away from zero above zero, towards it below; `f32::next_up` without
+/// its branches for infinities and NaN).
+#[inline(always)]
+fn above(x: f32) -> f32 {
+    let bits = (x + 0.0).to_bits();
+    f32::from_bits(bits.wrapping_add(((bits as i32 >> 31) as u32) | 1))
+}
+
+/// The cheapest planes of one axis, four lanes of planes met in no
+/// particular order: each lane keeps its cheapest plane and its cheapest
+/// with both sides full, of equal costs the lowest position (the one a
+/// sweep in increasing order meets first).
+#[derive(Clone, Copy, Debug)]
+struct TieBest {
+    any_cost: Vec4,
+    any_pos: Vec4,
+    any_empty: BVec4A,
+    full_cost: Vec4,
+    full_pos: Vec4,
+}
+
+impl TieBest {
+    const NONE: TieBest = TieBest {
+        any_cost: Vec4::INFINITY,
+        any_pos: Vec4::INFINITY,
+        any_empty: BVec4A::FALSE,
+        full_cost: Vec4::INFINITY,
+        full_pos: Vec4::INFINITY,
+    };
+
+    /// Offer four planes at `pos` of costs `c` (infinite where there is no
+    /// valid plane), `empty` where a side has no primitives.
+    #[inline]
+    fn add(&mut self, c: Vec4, pos: Vec4, empty: BVec4A) {
+        let better = c.cmplt(self.any_cost) | (c.cmpeq(self.any_cost) & pos.cmplt(self.any_pos));
+        self.any_cost = Vec4::select(better, c, self.any_cost);
+        self.any_pos = Vec4::select(better, pos, self.any_pos);
+        self.any_empty = (better & empty) | (!better & self.any_empty);
+        let better = (c.cmplt(self.full_cost)
+            | (c.cmpeq(self.full_cost) & pos.cmplt(self.full_pos)))
+            & !empty;
+        self.full_cost = Vec4::select(better, c, self.full_cost);
+        self.full_pos = Vec4::select(better, pos, self.full_pos);
+    }
+
+    /// Keep the lanes' cheapest planes, planes on `axis`, in `best`, as if
+    /// they had been offered to it in increasing order of position.
+    #[inline]
+    fn keep_in(&self, axis: usize, best: &mut Best) {
+        // The lane of the cheapest, the lowest of equal costs, read from
+        // arrays (an index into a vector is a jump table): no branch.
+        let first = |cost: [f32; 4], pos: [f32; 4]| {
+            let mut at = 0;
+            for k in 1..4 {
+                let better = (cost[k] < cost[at]) | ((cost[k] == cost[at]) & (pos[k] < pos[at]));
+                at = select_unpredictable(better, k, at);
+            }
+            (cost[at], pos[at], at)
+        };
+        let (cost, pos, k) = first(self.any_cost.to_array(), self.any_pos.to_array());
+        if cost < best.any.cost {
+            best.any = Split {
+                axis,
+                pos,
+                cost,
+                empty: (self.any_empty.bitmask() >> k) & 1 != 0,
+            };
+        }
+        let (cost, pos, _) = first(self.full_cost.to_array(), self.full_pos.to_array());
+        if cost < best.full.cost {
+            best.full = Split {
+                axis,
+                pos,
+                cost,
+                empty: false,
+            };
+        }
+    }
+}
+
+/// A primitive goes to the left child.
+const GOES_LEFT: u8 = 1;
+/// A primitive goes to the right child.
+const GOES_RIGHT: u8 = 2;
+
+impl<S: Spawn> Subtree<'_, S> {
+    /// Build the subtree of the node whose boxes are in slab `slot`: `n`
+    /// of them, clipped to `cell`, at `depth` with reference growth `dup`.
+    pub(super) fn direct_node(
+        &mut self,
+        slot: usize,
+        cell: Aabb,
+        n: usize,
+        depth: usize,
+        dup: f32,
+    ) -> Result<(), Error> {
+        let params = self.params;
+        if n <= params.max_leaf_prims || depth >= params.max_depth {
+            return self.direct_leaf(slot, n);
+        }
+        let direct = &mut self.ws.direct;
+        let Some(split) = direct.find_split(params, &cell, slot, n).choose(params, n) else {
+            return self.direct_leaf(slot, n);
+        };
+        let (axis, mut pos) = (split.axis, split.pos);
+        // Classify, as the splitting pass does.
+        let slab = &direct.slabs[slot];
+        let mut sides = [0u8; DIRECT_MAX];
+        let (mut nl, mut nr) = (0usize, 0usize);
+        let (mut left_top, mut right_bottom) = (f32::NEG_INFINITY, f32::INFINITY);
+        let mut culled = false;
+        for (i, b) in slab.boxes[..n].iter().enumerate() {
+            let (lo, hi) = (b.lo[axis], b.hi[axis]);
+            let mut left = (lo < pos) | ((lo == pos) & (hi == pos));
+            let mut right = hi > pos;
+            if left & right {
+                // A straddler goes only where its triangle reaches.
+                if let Some(tris) = self.input.tris {
+                    let tri = &tris[slab.ids[i] as usize];
+                    (left, right) = straddler_sides(tri, &cell, axis, split.pos);
+                    culled |= !(left & right);
+                }
+            }
+            sides[i] = (u8::from(left) * GOES_LEFT) | (u8::from(right) * GOES_RIGHT);
+            nl += usize::from(left);
+            nr += usize::from(right);
+            // Selects, not branches: the sides follow no pattern.
+            let top = select_unpredictable(left, hi.min(pos), f32::NEG_INFINITY);
+            let bottom = select_unpredictable(right, lo.max(pos), f32::INFINITY);
+            left_top = if top > left_top { top } else { left_top };
+            right_bottom = if bottom < right_bottom {
+                bottom
+            } else {
+                right_bottom
+            };
+        }
+        // A split that takes the path's reference growth past the bound
+        // makes a leaf instead.
+        let child_dup = params.grown_duplication(dup, n, nl + nr);
+        if child_dup > params.max_duplication {
+            return self.direct_leaf(slot, n);
+        }
+        // Move the plane into the empty space between the children, to the
+        // end with the lower SAH (not when a straddler went to one side
+        // only).
+        if !culled {
+            let inv_area = 1.0 / cell.surface_area();
+            pos = params.plane_in_gap(
+                &cell,
+                inv_area,
+                axis,
+                pos,
+                (nl, nr),
+                (left_top, right_bottom),
+            );
+        }
+        // The children: the left one in the next slab, the right one over
+        // this one (a box is read before any box at or after it is
+        // written). Each box clipped to its child's cell: on the split
+        // axis only, where it changes only the straddlers.
+        let (below, above) = direct.slabs.split_at_mut(slot + 1);
+        let (slab, left_slab) = (&mut below[slot], &mut above[0]);
+        let mut clip_hi = Vec3A::INFINITY;
+        clip_hi[axis] = pos;
+        let mut clip_lo = Vec3A::NEG_INFINITY;
+        clip_lo[axis] = pos;
+        let mut at = 0;
+        for (i, &side) in sides[..n].iter().enumerate() {
+            let b = slab.boxes[i];
+            left_slab.boxes[at] = PrimBox {
+                lo: b.lo,
+                hi: b.hi.min(clip_hi),
+            };
+            left_slab.ids[at] = slab.ids[i];
+            at += usize::from(side & GOES_LEFT != 0);
+        }
+        let mut at = 0;
+        for (i, &side) in sides[..n].iter().enumerate() {
+            let b = slab.boxes[i];
+            slab.boxes[at] = PrimBox {
+                lo: b.lo.max(clip_lo),
+                hi: b.hi,
+            };
+            slab.ids[at] = slab.ids[i];
+            at += usize::from(side & GOES_RIGHT != 0);
+        }
+        let me = self.push_node(Node::leaf(0, 0))?;
+        let (left_cell, right_cell) = cell.split(axis, pos);
+        self.direct_node(slot + 1, left_cell, nl, depth + 1, child_dup)?;
+        let right_index = self.local_node_count();
+        *self.ws.nodes.get_mut(self.node_base + me) = Node::inner(axis, pos, right_index as u32);
+        self.direct_node(slot, right_cell, nr, depth + 1, child_dup)
+    }
+
+    /// A leaf of the `n` primitives of slab `slot`.
+    fn direct_leaf(&mut self, slot: usize, n: usize) -> Result<(), Error> {
+        let offset = self.ws.leaf_prims.len() - self.prim_base;
+        let ids = &self.ws.direct.slabs[slot].ids[..n];
+        debug_assert!(ids.is_sorted());
+        self.ws.leaf_prims.extend_from_slice(ids);
+        self.push_leaf(offset, n)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::build::memory::MemoryMeter;
+    use crate::build::prims::{Input, PrimBoxes};
+    use crate::build::subtree::{NoSpawn, Workspace, LEFT};
+    use crate::build::BuildConfig;
+    use glam::Vec3;
+
+    /// The nodes and leaf references of the small subtree over every
+    /// triangle of `tris` in `cell`, built with the direct builder for
+    /// nodes of at most `direct_max` primitives and the event builder above.
+    fn small_tree(
+        tris: &[[Vec3; 3]],
+        cell: Aabb,
+        sweep_threshold: usize,
+        direct_max: usize,
+    ) -> (Vec<Node>, Vec<u32>) {
+        let config = BuildConfig {
+            sweep_threshold,
+            ..BuildConfig::default()
+        };
+        let mut params = Params::new(&config, tris.len());
+        params.direct_max = direct_max;
+        let mut boxes = PrimBoxes::default();
+        boxes.fill(tris.len(), |i| Aabb::of_triangle(&tris[i]));
+        let mut ws = Workspace::default();
+        ws.reset(config.bins, sweep_threshold, [tris.len(), 6 * tris.len()])
+            .unwrap();
+        let span = ws.stacks[LEFT].alloc(tris.len());
+        for (i, p) in ws.stacks[LEFT].get_mut(span).iter_mut().enumerate() {
+            *p = i as u32;
+        }
+        let meter = MemoryMeter::new(None);
+        let mut sub = Subtree {
+            params: &params,
+            input: Input {
+                boxes: &boxes,
+                tris: Some(tris),
+            },
+            ws: &mut ws,
+            spawn: NoSpawn,
+            node_base: 0,
+            prim_base: 0,
+            memory: crate::build::memory::Charged::new(&meter, 0).unwrap(),
+            visits: 0,
+            big_visits: 0,
+            kept_bins: None,
+        };
+        sub.build_small(cell, LEFT, span, 0, 1.0).unwrap();
+        (
+            ws.nodes.iter().copied().collect(),
+            ws.leaf_prims.iter().copied().collect(),
+        )
+    }
+
+    /// Triangles with their corners on a coarse grid, so that boxes share
+    /// bounds, lie flat, lie in the cell's faces and stick out of it.
+    fn grid_triangles(seed: &mut u64, n: usize) -> Vec<[Vec3; 3]> {
+        let mut next = || {
+            *seed ^= *seed << 13;
+            *seed ^= *seed >> 7;
+            *seed ^= *seed << 17;
+            *seed
+        };
+        (0..n)
+            .map(|_| {
+                let corner = |r: u64| {
+                    Vec3::new(
+                        (r % 9) as f32 * 0.25 - 0.25,
+                        ((r >> 8) % 9) as f32 * 0.25 - 0.25,
+                        ((r >> 16) % 9) as f32 * 0.25 - 0.25,
+                    )
+                };
+                let a = corner(next());
+                let r = next();
+                // Some flat on an axis, some degenerate to a segment.
+                let b = match r % 5 {
+                    0 => Vec3::new(a.x, corner(r).y, corner(r).z),
+                    1 => a,
+                    _ => corner(r),
+                };
+                [a, b, corner(next())]
+            })
+            .collect()
+    }
+
+    /// The direct builder builds the event builder's subtree node for node
+    /// and reference for reference: on subtrees it starts at the root of,
+    /// and below event nodes (a sweep threshold above its size).
+    #[test]
+    fn direct_builds_the_event_builders_tree() {
+        let mut seed = 0x2545_f491_4f6c_dd1d;
+        let cell = Aabb::new(Vec3::ZERO, Vec3::splat(1.5));
+        let mut inner = 0;
+        for trial in 0..600 {
+            let n = 2 + trial % 63;
+            let tris = grid_triangles(&mut seed, n);
+            let threshold = if n <= DIRECT_MAX { DIRECT_MAX } else { 64 };
+            let events = small_tree(&tris, cell, threshold, 0);
+            let direct = small_tree(&tris, cell, threshold, DIRECT_MAX);
+            assert_eq!(direct, events, "trial {trial}, {n} triangles");
+            inner += events.0.iter().filter(|node| !node.is_leaf()).count();
+        }
+        // The trees split: the comparison is of real subtrees.
+        assert!(inner > 1000, "{inner} inner nodes");
+    }
+}
