@@ -149,9 +149,183 @@ fn count_sides4_portable(
     (reached.map(|c| c as f32), above.map(|c| c as f32))
 }
 
+/// One value in eight lanes, laid out as an AVX register is (32-byte
+/// aligned): a threshold [`count_sides`] compares eight planes with at once.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C, align(32))]
+pub struct Splat8(pub [f32; 8]);
+
+impl Splat8 {
+    /// `x` in every lane.
+    #[inline(always)]
+    pub fn new(x: f32) -> Splat8 {
+        Splat8([x; 8])
+    }
+}
+
+/// For each plane `p` of `planes` (a whole number of eights), over the
+/// pairs of `from` and `below` (as far as the shorter goes): how many
+/// `from` values it reaches (`p >= from`), into `reached`, and how many
+/// `below` values lie above it (`p < below`), into `above`, each count as
+/// an `f32` (exact below 2^24). `reached` and `above` are at least as long
+/// as `planes`. No value may be NaN.
+///
+/// Eight planes a compare with AVX2 where the CPU has it (found at run
+/// time), each compare reading its threshold from memory and counting by
+/// an integer subtract of its all-ones mask; four with SSE2 otherwise
+/// ([`count_sides4`]).
+///
+/// ```
+/// use kdray_runtime::{count_sides, Splat8};
+/// let planes = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
+/// let (from, below) = ([Splat8::new(1.0), Splat8::new(2.0)], [Splat8::new(3.0), Splat8::new(6.5)]);
+/// let (mut reached, mut above) = ([0.0; 8], [0.0; 8]);
+/// kdray_runtime::count_sides(&planes, &from, &below, &mut reached, &mut above);
+/// assert_eq!(reached, [0.0, 1.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0]);
+/// assert_eq!(above, [2.0, 2.0, 2.0, 1.0, 1.0, 1.0, 1.0, 0.0]);
+/// ```
+///
+/// # Panics
+///
+/// If `planes.len()` is not a multiple of 8, or `reached` or `above` is
+/// shorter.
+#[inline]
+pub fn count_sides(
+    planes: &[f32],
+    from: &[Splat8],
+    below: &[Splat8],
+    reached: &mut [f32],
+    above: &mut [f32],
+) {
+    assert!(planes.len().is_multiple_of(8));
+    let (reached, above) = (&mut reached[..planes.len()], &mut above[..planes.len()]);
+    let pairs = from.len().min(below.len());
+    let (from, below) = (&from[..pairs], &below[..pairs]);
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (just detected), the one feature
+            // `count_sides_avx2` is compiled for.
+            unsafe { count_sides_avx2(planes, from, below, reached, above) };
+            return;
+        }
+    }
+    count_sides_by_four(planes, from, below, reached, above);
+}
+
+/// [`count_sides`] four planes at a time, with [`count_sides4`].
+fn count_sides_by_four(
+    planes: &[f32],
+    from: &[Splat8],
+    below: &[Splat8],
+    reached: &mut [f32],
+    above: &mut [f32],
+) {
+    let four = |s: &Splat8| Lanes4([s.0[0], s.0[1], s.0[2], s.0[3]]);
+    // At most 64 thresholds in each four-lane copy; more go in turns.
+    let mut at = 0;
+    reached.fill(0.0);
+    above.fill(0.0);
+    while at < from.len() {
+        let end = (at + 64).min(from.len());
+        let mut f = [Lanes4::default(); 64];
+        let mut b = [Lanes4::default(); 64];
+        for i in at..end {
+            (f[i - at], b[i - at]) = (four(&from[i]), four(&below[i]));
+        }
+        for (k, p) in planes.chunks_exact(4).enumerate() {
+            let (r, a) = count_sides4([p[0], p[1], p[2], p[3]], &f[..end - at], &b[..end - at]);
+            for j in 0..4 {
+                reached[4 * k + j] += r[j];
+                above[4 * k + j] += a[j];
+            }
+        }
+        at = end;
+    }
+}
+
+/// [`count_sides`] with AVX2: eight planes a compare.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn count_sides_avx2(
+    planes: &[f32],
+    from: &[Splat8],
+    below: &[Splat8],
+    reached: &mut [f32],
+    above: &mut [f32],
+) {
+    use std::arch::x86_64::{
+        __m256, __m256i, _mm256_castps_si256, _mm256_cmp_ps, _mm256_cvtepi32_ps,
+        _mm256_setzero_si256, _mm256_sub_epi32, _CMP_GE_OQ, _CMP_LT_OQ,
+    };
+    let lanes = |v: &[f32]| {
+        let v: [f32; 8] = v.try_into().expect("eight lanes");
+        // SAFETY: a transmute between types of 32 bytes whose every bit
+        // pattern is valid (eight `f32` lanes, an AVX register).
+        unsafe { std::mem::transmute::<[f32; 8], __m256>(v) }
+    };
+    // SAFETY: as above; `Splat8` is `repr(C)` over `[f32; 8]`.
+    let splat = |s: &Splat8| unsafe { std::mem::transmute::<Splat8, __m256>(*s) };
+    // SAFETY: as above.
+    let floats =
+        |c: __m256i| unsafe { std::mem::transmute::<__m256, [f32; 8]>(_mm256_cvtepi32_ps(c)) };
+    for ((p, r), a) in planes
+        .chunks_exact(8)
+        .zip(reached.chunks_exact_mut(8))
+        .zip(above.chunks_exact_mut(8))
+    {
+        let p = lanes(p);
+        let (mut left, mut right) = (_mm256_setzero_si256(), _mm256_setzero_si256());
+        for (f, b) in from.iter().zip(below) {
+            // A true lane is all ones, -1: subtracting it counts it.
+            let reaches = _mm256_cmp_ps::<_CMP_GE_OQ>(p, splat(f));
+            let under = _mm256_cmp_ps::<_CMP_LT_OQ>(p, splat(b));
+            left = _mm256_sub_epi32(left, _mm256_castps_si256(reaches));
+            right = _mm256_sub_epi32(right, _mm256_castps_si256(under));
+        }
+        r.copy_from_slice(&floats(left));
+        a.copy_from_slice(&floats(right));
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The eight-lane count, with AVX2 where there is some and by fours,
+    /// is the count plane by plane.
+    #[test]
+    fn side_counts_of_eights_are_plane_by_plane_counts() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            [-2.0, -0.0, 0.0, 1.0, 1.0f32.next_up(), 3.5, f32::INFINITY][(seed % 7) as usize]
+        };
+        for n in [0, 1, 5, 31, 64, 65, 130] {
+            let planes: Vec<f32> = (0..8 * (1 + n % 5)).map(|_| next()).collect();
+            let from: Vec<Splat8> = (0..n).map(|_| Splat8::new(next())).collect();
+            let below: Vec<Splat8> = (0..n + 2).map(|_| Splat8::new(next())).collect();
+            let want = |cmp: fn(f32, f32) -> bool, t: &[Splat8]| -> Vec<f32> {
+                planes
+                    .iter()
+                    .map(|&p| t[..n].iter().filter(|s| cmp(p, s.0[0])).count() as f32)
+                    .collect()
+            };
+            let (reached_want, above_want) =
+                (want(|p, f| p >= f, &from), want(|p, b| p < b, &below));
+            let (mut reached, mut above) = (vec![9.0; planes.len()], vec![9.0; planes.len()]);
+            count_sides(&planes, &from, &below, &mut reached, &mut above);
+            assert_eq!((&reached, &above), (&reached_want, &above_want), "{n}");
+            count_sides_by_four(&planes, &from[..n], &below[..n], &mut reached, &mut above);
+            assert_eq!(
+                (&reached, &above),
+                (&reached_want, &above_want),
+                "{n} by four"
+            );
+        }
+    }
 
     /// The vector count is the lane-by-lane count: on thresholds equal to
     /// the planes, one float off, infinite, and of every sign.

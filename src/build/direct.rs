@@ -18,7 +18,7 @@
 use std::hint::select_unpredictable;
 
 use glam::{BVec4A, Vec3A, Vec4};
-use kdray_runtime::{count_sides4, Lanes4};
+use kdray_runtime::{count_sides, Splat8};
 
 use super::prims::PrimBox;
 use super::split::{lane, AxesCost, AxisCost, Best, Params, Split};
@@ -32,16 +32,24 @@ use crate::Error;
 /// at this size costs less than sorting and sweeping events.
 pub(super) const DIRECT_MAX: usize = 32;
 
-/// Room for the candidate planes of one axis: two a box, in whole vectors
-/// of four.
-const CANDIDATES: usize = 2 * DIRECT_MAX + 4;
+/// Room for the candidate planes of one axis: two a box, in whole eights.
+const CANDIDATES: usize = 2 * DIRECT_MAX + 8;
 
 /// The boxes of one node, clipped to its cell, with their primitives, in
 /// the order of the list the small subtree started from.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug)]
 struct Slab {
     boxes: [PrimBox; DIRECT_MAX],
     ids: [u32; DIRECT_MAX],
+}
+
+impl Default for Slab {
+    fn default() -> Self {
+        Slab {
+            boxes: [PrimBox::default(); DIRECT_MAX],
+            ids: [0; DIRECT_MAX],
+        }
+    }
 }
 
 /// The direct builder's memory, kept between frames: one slab a level of a
@@ -57,9 +65,12 @@ pub(super) struct DirectScratch {
     /// left, broadcast: its lower bound when it is flat on the axis, else
     /// the next float above (`pos >= left_from` is `lo < pos`, or for a
     /// flat box `lo <= pos`).
-    left_from: [Lanes4; DIRECT_MAX],
+    left_from: [Splat8; DIRECT_MAX],
     /// Each box's upper bound, broadcast (`pos < hi`: it is on the right).
-    right_below: [Lanes4; DIRECT_MAX],
+    right_below: [Splat8; DIRECT_MAX],
+    /// Each plane's boxes on the left and on the right.
+    left: [f32; CANDIDATES],
+    right: [f32; CANDIDATES],
 }
 
 impl Default for DirectScratch {
@@ -67,8 +78,10 @@ impl Default for DirectScratch {
         DirectScratch {
             slabs: Vec::new(),
             planes: [f32::INFINITY; CANDIDATES],
-            left_from: [Lanes4::default(); DIRECT_MAX],
-            right_below: [Lanes4::default(); DIRECT_MAX],
+            left_from: [Splat8::default(); DIRECT_MAX],
+            right_below: [Splat8::default(); DIRECT_MAX],
+            left: [0.0; CANDIDATES],
+            right: [0.0; CANDIDATES],
         }
     }
 }
@@ -128,14 +141,14 @@ impl DirectScratch {
             planes += usize::from(lo > cmin);
             self.planes[planes] = hi;
             planes += usize::from((hi > lo) & (hi < cmax));
-            self.left_from[i] = Lanes4([if lo == hi { lo } else { above(lo) }; 4]);
-            self.right_below[i] = Lanes4([hi; 4]);
+            self.left_from[i] = Splat8::new(if lo == hi { lo } else { above(lo) });
+            self.right_below[i] = Splat8::new(hi);
             low_top = if hi < low_top { hi } else { low_top };
             high_bottom = if lo > high_bottom { lo } else { high_bottom };
         }
-        let end = planes.div_ceil(4) * 4;
-        self.planes[planes..end].fill(f32::INFINITY);
-        let planes = end;
+        // Whole eights to count, whole fours to cost.
+        let (eights, fours) = (planes.div_ceil(8) * 8, planes.div_ceil(4) * 4);
+        self.planes[planes..eights].fill(f32::INFINITY);
         let n32 = n as u32;
         let axis_cost = AxisCost::new(params, cell, inv_area, A);
         // The boxes with a bound at `face`: (lower bounds, upper bounds).
@@ -156,15 +169,19 @@ impl DirectScratch {
         }
         let cost = AxesCost::on_axis(params, cell, inv_area, A);
         let mut lanes = TieBest::NONE;
-        // Whole fours of boxes: the rest reached by no plane inside.
-        let boxes4 = n.div_ceil(4) * 4;
-        self.left_from[n..boxes4].fill(Lanes4([f32::INFINITY; 4]));
-        self.right_below[n..boxes4].fill(Lanes4([f32::NEG_INFINITY; 4]));
-        let (left_from, right_below) = (&self.left_from[..boxes4], &self.right_below[..boxes4]);
-        for four in self.planes[..planes].chunks_exact(4) {
+        count_sides(
+            &self.planes[..eights],
+            &self.left_from[..n],
+            &self.right_below[..n],
+            &mut self.left,
+            &mut self.right,
+        );
+        let counts = self.left[..fours]
+            .chunks_exact(4)
+            .zip(self.right.chunks_exact(4));
+        for (four, (left, right)) in self.planes[..fours].chunks_exact(4).zip(counts) {
             let pos = Vec4::from_slice(four);
-            let (left, right) = count_sides4(pos.to_array(), left_from, right_below);
-            let (left, right) = (Vec4::from_array(left), Vec4::from_array(right));
+            let (left, right) = (Vec4::from_slice(left), Vec4::from_slice(right));
             let empty = left.cmpeq(Vec4::ZERO) | right.cmpeq(Vec4::ZERO);
             let c = Vec4::select(
                 cost.inside4(pos),
