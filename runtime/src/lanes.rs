@@ -276,12 +276,24 @@ fn count_sides_avx2(
     {
         let p = lanes(p);
         let (mut left, mut right) = (_mm256_setzero_si256(), _mm256_setzero_si256());
-        for (f, b) in from.iter().zip(below) {
+        let mut count = |f: &Splat8, b: &Splat8| {
             // A true lane is all ones, -1: subtracting it counts it.
             let reaches = _mm256_cmp_ps::<_CMP_GE_OQ>(p, splat(f));
             let under = _mm256_cmp_ps::<_CMP_LT_OQ>(p, splat(b));
             left = _mm256_sub_epi32(left, _mm256_castps_si256(reaches));
             right = _mm256_sub_epi32(right, _mm256_castps_si256(under));
+        };
+        // Four pairs a turn: a quarter of the loop's branches (the exit,
+        // at a count that changes from call to call, is mispredicted).
+        let (from4, below4) = (from.chunks_exact(4), below.chunks_exact(4));
+        let (from_rest, below_rest) = (from4.remainder(), below4.remainder());
+        for (f, b) in from4.zip(below4) {
+            for k in 0..4 {
+                count(&f[k], &b[k]);
+            }
+        }
+        for (f, b) in from_rest.iter().zip(below_rest) {
+            count(f, b);
         }
         r.copy_from_slice(&floats(left));
         a.copy_from_slice(&floats(right));

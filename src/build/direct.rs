@@ -169,10 +169,15 @@ impl DirectScratch {
         }
         let cost = AxesCost::on_axis(params, cell, inv_area, A);
         let mut lanes = TieBest::NONE;
+        // Whole fours of boxes, the rest reached by no plane and under
+        // none: the count's loop then has no remainder.
+        let boxes4 = n.div_ceil(4) * 4;
+        self.left_from[n..boxes4].fill(Splat8::new(f32::INFINITY));
+        self.right_below[n..boxes4].fill(Splat8::new(f32::NEG_INFINITY));
         count_sides(
             &self.planes[..eights],
-            &self.left_from[..n],
-            &self.right_below[..n],
+            &self.left_from[..boxes4],
+            &self.right_below[..boxes4],
             &mut self.left,
             &mut self.right,
         );
