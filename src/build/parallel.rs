@@ -361,7 +361,12 @@ pub(crate) fn parallel_bounds(
     pool.broadcast(|_| {
         let mut local = Aabb::EMPTY;
         // Take chunks until none is left: each is written by one worker.
-        while let Some((c, chunk)) = chunks.lock().next() {
+        // The lock is let go before the chunk is filled (a guard in the
+        // `while let` itself would be held through the loop's body, and
+        // the workers would fill their chunks one at a time).
+        loop {
+            let next = chunks.lock().next();
+            let Some((c, chunk)) = next else { break };
             for (k, slot) in chunk.iter_mut().enumerate() {
                 let b = bounds(c * CHUNK + k);
                 *slot = PrimBox::from(b);
