@@ -324,6 +324,52 @@ impl TieBest {
     }
 }
 
+/// The sides of the `n` boxes of `slab` against the plane at `pos` on axis
+/// `A` of `cell`, as the splitting pass finds them (a straddler only where
+/// its triangle reaches, if `tris`), into `sides`; returns the children's
+/// counts, the left boxes' highest top and the right boxes' lowest
+/// bottom on the axis (clipped at the plane), and whether a straddler went
+/// to one side only.
+#[inline(always)]
+fn classify<const A: usize>(
+    slab: &Slab,
+    n: usize,
+    cell: &Aabb,
+    pos: f32,
+    tris: Option<&[[glam::Vec3; 3]]>,
+    sides: &mut [u8; DIRECT_MAX],
+) -> (usize, usize, f32, f32, bool) {
+    let (mut nl, mut nr) = (0usize, 0usize);
+    let (mut left_top, mut right_bottom) = (f32::NEG_INFINITY, f32::INFINITY);
+    let mut culled = false;
+    for (i, b) in slab.boxes[..n].iter().enumerate() {
+        let (lo, hi) = (lane::<A>(b.lo), lane::<A>(b.hi));
+        let mut left = (lo < pos) | ((lo == pos) & (hi == pos));
+        let mut right = hi > pos;
+        if left & right {
+            // A straddler goes only where its triangle reaches.
+            if let Some(tris) = tris {
+                let tri = &tris[slab.ids[i] as usize];
+                (left, right) = straddler_sides(tri, cell, A, pos);
+                culled |= !(left & right);
+            }
+        }
+        sides[i] = (u8::from(left) * GOES_LEFT) | (u8::from(right) * GOES_RIGHT);
+        nl += usize::from(left);
+        nr += usize::from(right);
+        // Selects, not branches: the sides follow no pattern.
+        let top = select_unpredictable(left, hi.min(pos), f32::NEG_INFINITY);
+        let bottom = select_unpredictable(right, lo.max(pos), f32::INFINITY);
+        left_top = if top > left_top { top } else { left_top };
+        right_bottom = if bottom < right_bottom {
+            bottom
+        } else {
+            right_bottom
+        };
+    }
+    (nl, nr, left_top, right_bottom, culled)
+}
+
 /// A primitive goes to the left child.
 const GOES_LEFT: u8 = 1;
 /// A primitive goes to the right child.
@@ -350,36 +396,20 @@ impl<S: Spawn> Subtree<'_, S> {
         };
         let (axis, mut pos) = (split.axis, split.pos);
         // Classify, as the splitting pass does.
-        let slab = &direct.slabs[slot];
         let mut sides = [0u8; DIRECT_MAX];
-        let (mut nl, mut nr) = (0usize, 0usize);
-        let (mut left_top, mut right_bottom) = (f32::NEG_INFINITY, f32::INFINITY);
-        let mut culled = false;
-        for (i, b) in slab.boxes[..n].iter().enumerate() {
-            let (lo, hi) = (b.lo[axis], b.hi[axis]);
-            let mut left = (lo < pos) | ((lo == pos) & (hi == pos));
-            let mut right = hi > pos;
-            if left & right {
-                // A straddler goes only where its triangle reaches.
-                if let Some(tris) = self.input.tris {
-                    let tri = &tris[slab.ids[i] as usize];
-                    (left, right) = straddler_sides(tri, &cell, axis, split.pos);
-                    culled |= !(left & right);
-                }
-            }
-            sides[i] = (u8::from(left) * GOES_LEFT) | (u8::from(right) * GOES_RIGHT);
-            nl += usize::from(left);
-            nr += usize::from(right);
-            // Selects, not branches: the sides follow no pattern.
-            let top = select_unpredictable(left, hi.min(pos), f32::NEG_INFINITY);
-            let bottom = select_unpredictable(right, lo.max(pos), f32::INFINITY);
-            left_top = if top > left_top { top } else { left_top };
-            right_bottom = if bottom < right_bottom {
-                bottom
-            } else {
-                right_bottom
-            };
-        }
+        let classify = match axis {
+            0 => classify::<0>,
+            1 => classify::<1>,
+            _ => classify::<2>,
+        };
+        let (nl, nr, left_top, right_bottom, culled) = classify(
+            &direct.slabs[slot],
+            n,
+            &cell,
+            pos,
+            self.input.tris,
+            &mut sides,
+        );
         // A split that takes the path's reference growth past the bound
         // makes a leaf instead.
         let child_dup = params.grown_duplication(dup, n, nl + nr);
