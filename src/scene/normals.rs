@@ -274,6 +274,8 @@ mod tests {
         let twist = Deformer::new(&sphere, Deform::Twist { turns: 2.0 }).unwrap();
         let mut twisted = sphere.clone();
         twist.animate(0.3, &mut twisted).unwrap();
+        // Grown by the bunny where the OBJ reader is built.
+        #[cfg_attr(not(feature = "obj"), allow(unused_mut))]
         let mut meshes = vec![
             sphere,
             twisted,
