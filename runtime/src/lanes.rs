@@ -63,94 +63,9 @@ pub fn truncate4_shl<const SHIFT: i32>(v: [f32; 4]) -> [u32; 4] {
     }
 }
 
-/// Four `f32` lanes laid out as an SSE register is: 16-byte aligned, so a
-/// compare reads them straight from memory.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-#[repr(C, align(16))]
-pub struct Lanes4(pub [f32; 4]);
-
-/// For each lane `p` of `planes`, over the pairs of `from` and `below`
-/// (as far as the shorter goes): how many `from` lanes it reaches (`p >=
-/// from`) and how many `below` lanes lie above it (`p < below`), each count
-/// as an `f32`. In three SSE2 instructions a compare on x86_64 (a copy, the
-/// compare reading its threshold from memory, an integer subtract of the
-/// all-ones mask), where a portable count takes a compare, a select and a
-/// float add on a chain of float adds. Lanes must not be NaN (the compares
-/// are the negated ones, `!(p < from)`, which read from memory).
-///
-/// ```
-/// use kdray_runtime::{count_sides4, Lanes4};
-/// let from = [Lanes4([1.0; 4]), Lanes4([2.0; 4])];
-/// let below = [Lanes4([3.0; 4]), Lanes4([2.5; 4])];
-/// let (reached, above) = count_sides4([0.0, 1.0, 2.0, 3.0], &from, &below);
-/// assert_eq!(reached, [0.0, 1.0, 2.0, 2.0]);
-/// assert_eq!(above, [2.0, 2.0, 2.0, 0.0]);
-/// ```
-#[inline(always)]
-pub fn count_sides4(planes: [f32; 4], from: &[Lanes4], below: &[Lanes4]) -> ([f32; 4], [f32; 4]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{
-            __m128, __m128i, _mm_castps_si128, _mm_cmplt_ps, _mm_cmpnlt_ps, _mm_cvtepi32_ps,
-            _mm_setzero_si128, _mm_sub_epi32,
-        };
-        // SAFETY: the intrinsics need SSE2, which every x86_64 CPU has (it
-        // is in the target's baseline features), and they only compute on
-        // their operands. The transmutes are between types of 16 bytes
-        // whose every bit pattern is valid (four `f32` lanes, aligned or
-        // not, and SSE registers); `Lanes4` is `repr(C)` over `[f32; 4]`.
-        unsafe {
-            let p = std::mem::transmute::<[f32; 4], __m128>(planes);
-            let (mut reached, mut above) = (_mm_setzero_si128(), _mm_setzero_si128());
-            let count = |reached: &mut __m128i, above: &mut __m128i, f: &Lanes4, b: &Lanes4| {
-                let f = std::mem::transmute::<Lanes4, __m128>(*f);
-                let b = std::mem::transmute::<Lanes4, __m128>(*b);
-                // A true lane is all ones, -1: subtracting it counts it.
-                *reached = _mm_sub_epi32(*reached, _mm_castps_si128(_mm_cmpnlt_ps(p, f)));
-                *above = _mm_sub_epi32(*above, _mm_castps_si128(_mm_cmplt_ps(p, b)));
-            };
-            // Four pairs a turn: a quarter of the loop's branches.
-            let pairs = from.len().min(below.len());
-            let (from, below) = (&from[..pairs], &below[..pairs]);
-            let (from4, below4) = (from.chunks_exact(4), below.chunks_exact(4));
-            let (from_rest, below_rest) = (from4.remainder(), below4.remainder());
-            for (f, b) in from4.zip(below4) {
-                for k in 0..4 {
-                    count(&mut reached, &mut above, &f[k], &b[k]);
-                }
-            }
-            for (f, b) in from_rest.iter().zip(below_rest) {
-                count(&mut reached, &mut above, f, b);
-            }
-            let lanes = |c: __m128i| std::mem::transmute::<__m128, [f32; 4]>(_mm_cvtepi32_ps(c));
-            (lanes(reached), lanes(above))
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        count_sides4_portable(planes, from, below)
-    }
-}
-
-/// [`count_sides4`] lane by lane.
-#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
-fn count_sides4_portable(
-    planes: [f32; 4],
-    from: &[Lanes4],
-    below: &[Lanes4],
-) -> ([f32; 4], [f32; 4]) {
-    let (mut reached, mut above) = ([0u32; 4], [0u32; 4]);
-    for (f, b) in from.iter().zip(below) {
-        for k in 0..4 {
-            reached[k] += u32::from(planes[k] >= f.0[k]);
-            above[k] += u32::from(planes[k] < b.0[k]);
-        }
-    }
-    (reached.map(|c| c as f32), above.map(|c| c as f32))
-}
-
 /// One value in eight lanes, laid out as an AVX register is (32-byte
-/// aligned): a threshold [`count_sides`] compares eight planes with at once.
+/// aligned): a threshold [`count_sides`] compares eight planes with at once
+/// (or four, reading its first half, with SSE2).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[repr(C, align(32))]
 pub struct Splat8(pub [f32; 8]);
@@ -171,9 +86,10 @@ impl Splat8 {
 /// as `planes`. No value may be NaN.
 ///
 /// Eight planes a compare with AVX2 where the CPU has it (found at run
-/// time), each compare reading its threshold from memory and counting by
-/// an integer subtract of its all-ones mask; four with SSE2 otherwise
-/// ([`count_sides4`]).
+/// time), four with SSE2 otherwise; each compare reads its threshold from
+/// memory and counts by an integer subtract of its all-ones mask, where a
+/// portable count takes a compare, a select and a float add on a chain of
+/// float adds.
 ///
 /// ```
 /// use kdray_runtime::{count_sides, Splat8};
@@ -207,40 +123,96 @@ pub fn count_sides(
             // SAFETY: the CPU has AVX2 (just detected), the one feature
             // `count_sides_avx2` is compiled for.
             unsafe { count_sides_avx2(planes, from, below, reached, above) };
-            return;
+        } else {
+            count_sides_sse2(planes, from, below, reached, above);
         }
     }
-    count_sides_by_four(planes, from, below, reached, above);
+    #[cfg(not(target_arch = "x86_64"))]
+    count_sides_portable(planes, from, below, reached, above);
 }
 
-/// [`count_sides`] four planes at a time, with [`count_sides4`].
-fn count_sides_by_four(
+/// Call `count` on each pair of `from` and `below` (of one length), four
+/// pairs a turn: a quarter of the loop's branches (its exit, at a count
+/// that changes from call to call, is mispredicted).
+#[inline(always)]
+fn for_pairs(from: &[Splat8], below: &[Splat8], mut count: impl FnMut(&Splat8, &Splat8)) {
+    let (from4, below4) = (from.chunks_exact(4), below.chunks_exact(4));
+    let (from_rest, below_rest) = (from4.remainder(), below4.remainder());
+    for (f, b) in from4.zip(below4) {
+        for k in 0..4 {
+            count(&f[k], &b[k]);
+        }
+    }
+    for (f, b) in from_rest.iter().zip(below_rest) {
+        count(f, b);
+    }
+}
+
+/// [`count_sides`] plane by plane: the reference, and the count where
+/// there is no SSE2.
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+fn count_sides_portable(
     planes: &[f32],
     from: &[Splat8],
     below: &[Splat8],
     reached: &mut [f32],
     above: &mut [f32],
 ) {
-    let four = |s: &Splat8| Lanes4([s.0[0], s.0[1], s.0[2], s.0[3]]);
-    // At most 64 thresholds in each four-lane copy; more go in turns.
-    let mut at = 0;
-    reached.fill(0.0);
-    above.fill(0.0);
-    while at < from.len() {
-        let end = (at + 64).min(from.len());
-        let mut f = [Lanes4::default(); 64];
-        let mut b = [Lanes4::default(); 64];
-        for i in at..end {
-            (f[i - at], b[i - at]) = (four(&from[i]), four(&below[i]));
+    for ((&p, r), a) in planes.iter().zip(reached).zip(above) {
+        let (mut left, mut right) = (0u32, 0u32);
+        for_pairs(from, below, |f, b| {
+            left += u32::from(p >= f.0[0]);
+            right += u32::from(p < b.0[0]);
+        });
+        (*r, *a) = (left as f32, right as f32);
+    }
+}
+
+/// [`count_sides`] with SSE2: four planes a compare, against the first
+/// half of each threshold.
+#[cfg(target_arch = "x86_64")]
+fn count_sides_sse2(
+    planes: &[f32],
+    from: &[Splat8],
+    below: &[Splat8],
+    reached: &mut [f32],
+    above: &mut [f32],
+) {
+    use std::arch::x86_64::{
+        __m128, __m128i, _mm_castps_si128, _mm_cmplt_ps, _mm_cmpnlt_ps, _mm_cvtepi32_ps,
+        _mm_setzero_si128, _mm_sub_epi32,
+    };
+    let four = |v: &[f32]| -> __m128 {
+        let v: [f32; 4] = v[..4].try_into().expect("four lanes");
+        // SAFETY: a transmute between types of 16 bytes whose every bit
+        // pattern is valid (four `f32` lanes, an SSE register).
+        unsafe { std::mem::transmute::<[f32; 4], __m128>(v) }
+    };
+    for ((p, r), a) in planes
+        .chunks_exact(4)
+        .zip(reached.chunks_exact_mut(4))
+        .zip(above.chunks_exact_mut(4))
+    {
+        let p = four(p);
+        // SAFETY: the intrinsics need SSE2, which every x86_64 CPU has (it
+        // is in the target's baseline features), and they only compute on
+        // their operands; the transmute is between types of 16 bytes whose
+        // every bit pattern is valid.
+        unsafe {
+            let (mut left, mut right) = (_mm_setzero_si128(), _mm_setzero_si128());
+            for_pairs(from, below, |f, b| {
+                // A true lane is all ones, -1: subtracting it counts it.
+                // `!(p < f)` is `p >= f` without NaN, and reads `f` from
+                // memory.
+                let reaches = _mm_cmpnlt_ps(p, four(&f.0));
+                let under = _mm_cmplt_ps(p, four(&b.0));
+                left = _mm_sub_epi32(left, _mm_castps_si128(reaches));
+                right = _mm_sub_epi32(right, _mm_castps_si128(under));
+            });
+            let floats = |c: __m128i| std::mem::transmute::<__m128, [f32; 4]>(_mm_cvtepi32_ps(c));
+            r.copy_from_slice(&floats(left));
+            a.copy_from_slice(&floats(right));
         }
-        for (k, p) in planes.chunks_exact(4).enumerate() {
-            let (r, a) = count_sides4([p[0], p[1], p[2], p[3]], &f[..end - at], &b[..end - at]);
-            for j in 0..4 {
-                reached[4 * k + j] += r[j];
-                above[4 * k + j] += a[j];
-            }
-        }
-        at = end;
     }
 }
 
@@ -276,25 +248,13 @@ fn count_sides_avx2(
     {
         let p = lanes(p);
         let (mut left, mut right) = (_mm256_setzero_si256(), _mm256_setzero_si256());
-        let mut count = |f: &Splat8, b: &Splat8| {
+        for_pairs(from, below, |f, b| {
             // A true lane is all ones, -1: subtracting it counts it.
             let reaches = _mm256_cmp_ps::<_CMP_GE_OQ>(p, splat(f));
             let under = _mm256_cmp_ps::<_CMP_LT_OQ>(p, splat(b));
             left = _mm256_sub_epi32(left, _mm256_castps_si256(reaches));
             right = _mm256_sub_epi32(right, _mm256_castps_si256(under));
-        };
-        // Four pairs a turn: a quarter of the loop's branches (the exit,
-        // at a count that changes from call to call, is mispredicted).
-        let (from4, below4) = (from.chunks_exact(4), below.chunks_exact(4));
-        let (from_rest, below_rest) = (from4.remainder(), below4.remainder());
-        for (f, b) in from4.zip(below4) {
-            for k in 0..4 {
-                count(&f[k], &b[k]);
-            }
-        }
-        for (f, b) in from_rest.iter().zip(below_rest) {
-            count(f, b);
-        }
+        });
         r.copy_from_slice(&floats(left));
         a.copy_from_slice(&floats(right));
     }
@@ -304,18 +264,20 @@ fn count_sides_avx2(
 mod tests {
     use super::*;
 
-    /// The eight-lane count, with AVX2 where there is some and by fours,
-    /// is the count plane by plane.
+    /// The count of [`count_sides`] (with AVX2 where there is some) and
+    /// the SSE2 count are the count plane by plane: on thresholds equal to
+    /// the planes, one float off, infinite, and of every sign.
     #[test]
-    fn side_counts_of_eights_are_plane_by_plane_counts() {
+    fn side_counts_are_plane_by_plane_counts() {
         let mut seed = 0x2545_f491_4f6c_dd1du64;
         let mut next = || {
             seed ^= seed << 13;
             seed ^= seed >> 7;
             seed ^= seed << 17;
+            // A few values only, so that equal lanes are common.
             [-2.0, -0.0, 0.0, 1.0, 1.0f32.next_up(), 3.5, f32::INFINITY][(seed % 7) as usize]
         };
-        for n in [0, 1, 5, 31, 64, 65, 130] {
+        for n in [0, 1, 3, 5, 31, 64, 65, 130] {
             let planes: Vec<f32> = (0..8 * (1 + n % 5)).map(|_| next()).collect();
             let from: Vec<Splat8> = (0..n).map(|_| Splat8::new(next())).collect();
             let below: Vec<Splat8> = (0..n + 2).map(|_| Splat8::new(next())).collect();
@@ -330,39 +292,17 @@ mod tests {
             let (mut reached, mut above) = (vec![9.0; planes.len()], vec![9.0; planes.len()]);
             count_sides(&planes, &from, &below, &mut reached, &mut above);
             assert_eq!((&reached, &above), (&reached_want, &above_want), "{n}");
-            count_sides_by_four(&planes, &from[..n], &below[..n], &mut reached, &mut above);
+            count_sides_portable(&planes, &from[..n], &below[..n], &mut reached, &mut above);
             assert_eq!(
                 (&reached, &above),
                 (&reached_want, &above_want),
-                "{n} by four"
+                "{n} portable"
             );
-        }
-    }
-
-    /// The vector count is the lane-by-lane count: on thresholds equal to
-    /// the planes, one float off, infinite, and of every sign.
-    #[test]
-    fn side_counts_are_lane_by_lane_counts() {
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            // A few values only, so that equal lanes are common.
-            [-2.0, -0.0, 0.0, 1.0, 1.0f32.next_up(), 3.5, f32::INFINITY][(seed % 7) as usize]
-        };
-        for n in 0..40 {
-            let planes = [next(), next(), next(), next()];
-            let from: Vec<Lanes4> = (0..n)
-                .map(|_| Lanes4([next(), next(), next(), next()]))
-                .collect();
-            let below: Vec<Lanes4> = (0..n + 3)
-                .map(|_| Lanes4([next(), next(), next(), next()]))
-                .collect();
-            assert_eq!(
-                count_sides4(planes, &from, &below),
-                count_sides4_portable(planes, &from, &below)
-            );
+            #[cfg(target_arch = "x86_64")]
+            {
+                count_sides_sse2(&planes, &from[..n], &below[..n], &mut reached, &mut above);
+                assert_eq!((&reached, &above), (&reached_want, &above_want), "{n} SSE2");
+            }
         }
     }
 

@@ -75,7 +75,7 @@ mod tasks;
 pub use arena::{ChunkPool, ChunkReserve, ChunkStack, Span};
 pub use counting::CountingAllocator;
 pub use error::Error;
-pub use lanes::{count_sides, count_sides4, truncate4, truncate4_shl, Lanes4, Splat8};
+pub use lanes::{count_sides, truncate4, truncate4_shl, Splat8};
 pub use pool::WorkerPool;
 pub use prefetch::prefetch;
 pub use tasks::{TaskContext, TaskPool};

@@ -1,8 +1,8 @@
 //! The direct builder of the smallest nodes: in a node of at most
 //! [`DIRECT_MAX`] primitives every candidate plane's sides are counted
-//! directly, four planes a vector against each box in turn, with no sort,
-//! no event list and no branch on the data; the children's boxes are the
-//! node's clipped to the child cells.
+//! directly, eight (or four) planes a compare against each box in turn
+//! ([`count_sides`]), with no sort, no event list and no branch on the
+//! data; the children's boxes are the node's clipped to the child cells.
 //!
 //! It builds exactly the tree of the event builder of `small.rs` (and so of
 //! sweeping every node afresh): the same candidates (every clipped box
@@ -278,13 +278,14 @@ impl TieBest {
     /// valid plane), `empty` where a side has no primitives.
     #[inline]
     fn add(&mut self, c: Vec4, pos: Vec4, empty: BVec4A) {
-        let better = c.cmplt(self.any_cost) | (c.cmpeq(self.any_cost) & pos.cmplt(self.any_pos));
+        // Where the plane is cheaper, or as cheap and lower, than `cost`
+        // at `at`.
+        let before = |cost: Vec4, at: Vec4| c.cmplt(cost) | (c.cmpeq(cost) & pos.cmplt(at));
+        let better = before(self.any_cost, self.any_pos);
         self.any_cost = Vec4::select(better, c, self.any_cost);
         self.any_pos = Vec4::select(better, pos, self.any_pos);
         self.any_empty = (better & empty) | (!better & self.any_empty);
-        let better = (c.cmplt(self.full_cost)
-            | (c.cmpeq(self.full_cost) & pos.cmplt(self.full_pos)))
-            & !empty;
+        let better = before(self.full_cost, self.full_pos) & !empty;
         self.full_cost = Vec4::select(better, c, self.full_cost);
         self.full_pos = Vec4::select(better, pos, self.full_pos);
     }

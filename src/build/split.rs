@@ -129,9 +129,10 @@ pub(super) struct Params {
     pub skipping: bool,
     /// Exact SAH at or below this many primitives.
     pub sweep_threshold: usize,
-    /// The direct builder's nodes: at most this many primitives (see
-    /// `direct.rs`; below the sweep threshold, and at most
-    /// [`DIRECT_MAX`](super::direct::DIRECT_MAX)).
+    /// In a small subtree (at most `sweep_threshold` primitives), the
+    /// nodes of at most this many go to the direct builder (see
+    /// `direct.rs`): [`DIRECT_MAX`](super::direct::DIRECT_MAX), or 0 in a
+    /// test that builds with events alone.
     pub direct_max: usize,
     /// Leaf at or below this many primitives.
     pub max_leaf_prims: usize,
@@ -198,15 +199,12 @@ impl Params {
             empty: left == 0.0 || right == 0.0,
         }
     }
-}
 
-impl Params {
     /// The plane at `pos` on `axis` of `cell`, with `nl` and `nr` primitives
     /// on its sides whose boxes end at `left_top` on the left and start at
     /// `right_bottom` on the right, moved into the empty space between them
     /// when there is some: to the end of the gap, or the plane itself, that
     /// costs least, of equal costs the first of those.
-    #[allow(clippy::too_many_arguments)]
     #[inline]
     pub(super) fn plane_in_gap(
         &self,
