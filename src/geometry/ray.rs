@@ -149,6 +149,9 @@ pub struct CanonicalRay {
 /// `[1, 2)`, are set to zero: `2^-60`.
 const FLUSH_BELOW: f64 = 1.0 / (1u64 << 60) as f64;
 
+/// `2^128`, the first power of two past `f32::MAX`.
+const TWO_128: f64 = (1u128 << 127) as f64 * 2.0;
+
 /// `2^-125`: a finite `f32` at least this large in size has normal
 /// neighbours (`CanonicalRay::last_at_most`).
 const MIN_EXACT: f32 = f32::from_bits(2 << 23);
@@ -212,6 +215,15 @@ impl CanonicalRay {
         (f64::from(t) * self.to_original) as f32
     }
 
+    /// `2^e`, the inverse of `to_original` (`2^-e`), exactly: a power of
+    /// two's exponent field negated. Multiplying by it is dividing by
+    /// `to_original`, exactly (the products of `f32` values and `2^e` stay
+    /// in `f64`'s normal range), without a division's latency.
+    #[inline(always)]
+    fn to_canonical(&self) -> f64 {
+        f64::from_bits((2 * 1023 << 52) - self.to_original.to_bits())
+    }
+
     /// The largest canonical parameter whose original value is at most `t`
     /// (`t` not NaN). A subtree whose canonical interval starts beyond it
     /// holds no hit at or before `t`, so traversal may skip it; wherever the
@@ -225,21 +237,42 @@ impl CanonicalRay {
         if self.to_original == 1.0 || t == f32::INFINITY || zero_up {
             return t;
         }
+        if t == f32::NEG_INFINITY {
+            // What `last_at_most_by_midpoint` finds for -inf (the canonical
+            // `t_max` of every ray without an end is `-last_at_most(-inf)`):
+            // original values at or below `-(2^128 - 2^103)`, the midpoint
+            // of `-f32::MAX` and `-2^128`, round to -inf, and the largest
+            // `f32` whose product with `2^-e` is at most that is
+            // `-2^128 * 2^e` (the midpoint's canonical parameter lies halfway
+            // between it and the next `f32` up, and ties go to it, the even
+            // one), or -inf where that is not finite.
+            return (-TWO_128 * self.to_canonical()) as f32;
+        }
         // Where `t` and its canonical parameter `x` (`t` times a power of
         // two) are both finite and at least `2^-125` in size, `x` converts
         // back to `t` exactly, and its neighbours to `t`'s (the same
         // significands, and normal): `x` is the answer.
-        let x = (f64::from(t) / self.to_original) as f32;
+        let to_canonical = self.to_canonical();
+        let x = (f64::from(t) * to_canonical) as f32;
         let normal = |v: f32| v.abs() >= MIN_EXACT && v.abs() < f32::INFINITY;
         if normal(t) && normal(x) && f64::from(x) * self.to_original == f64::from(t) {
             return x;
         }
+        self.last_at_most_by_midpoint(t)
+    }
+
+    /// [`CanonicalRay::last_at_most`] where `t` or its canonical parameter
+    /// is not normal or not finite, for any `t` but NaN and +inf (whose
+    /// answer is +inf): out of the line of the hits' common case.
+    #[inline(never)]
+    fn last_at_most_by_midpoint(&self, t: f32) -> f32 {
+        let to_canonical = self.to_canonical();
         // Original values below the midpoint of `t` and the next value up
         // round to at most `t`; with -inf and +inf counted as -2^128 and
         // 2^128 (the midpoint of f32::MAX and 2^128 rounds to infinity).
         let wide = |x: f32| {
             if x.is_infinite() {
-                2f64.powi(128).copysign(f64::from(x))
+                TWO_128.copysign(f64::from(x))
             } else {
                 f64::from(x)
             }
@@ -248,7 +281,7 @@ impl CanonicalRay {
         // The largest f32 at or below the midpoint's canonical parameter
         // (exact in f64); one step down more when the midpoint itself rounds
         // up (ties to even).
-        let y = mid / self.to_original;
+        let y = mid * to_canonical;
         let mut x = y as f32;
         if f64::from(x) > y {
             x = x.next_down();
@@ -368,6 +401,41 @@ mod tests {
                         c.original_t(x.next_up()) > t,
                         "{d}: last_at_most({t}) = {x}"
                     );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn last_at_most_shortcuts_agree_with_the_midpoint_rule() {
+        for d in directions()
+            .into_iter()
+            .chain([Vec3::X, Vec3::new(0.6, -0.8, 0.0)])
+        {
+            let c = Ray::new(Vec3::ZERO, d).canonical().unwrap();
+            // (+inf is every ray's own answer, outside the midpoint rule;
+            // of the zeros, the answers may differ in sign only.)
+            for t in parameters().into_iter().filter(|&t| t < f32::INFINITY) {
+                let (short, mid) = (c.last_at_most(t), c.last_at_most_by_midpoint(t));
+                assert!(short == mid, "{d}: {t} gives {short}, not {mid}");
+            }
+        }
+    }
+
+    #[test]
+    fn to_canonical_divides_by_to_original_exactly() {
+        // Every factor a direction can give: its largest component's
+        // exponent runs from the least denormal's to f32::MAX's.
+        for e in -149..=127 {
+            let c = CanonicalRay {
+                to_original: pow2(-e),
+                ..CanonicalRay::PLACEHOLDER
+            };
+            assert_eq!(c.to_canonical(), pow2(e));
+            for t in parameters().into_iter().filter(|t| t.is_finite()) {
+                let mid = (f64::from(t) + f64::from(t.next_up())) * 0.5;
+                for v in [f64::from(t), mid, 2f64.powi(128)] {
+                    assert_eq!(v * c.to_canonical(), v / c.to_original, "{v} at 2^{e}");
                 }
             }
         }
