@@ -26,17 +26,17 @@ pub(super) fn mask_where(f: impl Fn(usize) -> bool) -> u32 {
 pub(super) fn mask_le(a: &Lanes, b: &Lanes) -> u32 {
     #[cfg(target_arch = "x86_64")]
     {
-        use std::arch::x86_64::{_mm_cmple_ps, _mm_movemask_ps, _mm_setr_ps};
+        use std::arch::x86_64::{_mm_cmple_ps, _mm_loadu_ps, _mm_movemask_ps};
         let mut m = 0u32;
-        for k in (0..N).step_by(4) {
+        for (k, (a, b)) in a.chunks_exact(4).zip(b.chunks_exact(4)).enumerate() {
             // SAFETY: SSE is part of the x86-64 baseline, so every CPU this
-            // code runs on has it; the intrinsics compute on values only
-            // (no memory is read but the arrays, through safe indexing).
+            // code runs on has it; each load reads four `f32`s from a chunk
+            // of exactly four (`chunks_exact`), unaligned loads allowed.
             m |= unsafe {
-                let va = _mm_setr_ps(a[k], a[k + 1], a[k + 2], a[k + 3]);
-                let vb = _mm_setr_ps(b[k], b[k + 1], b[k + 2], b[k + 3]);
+                let va = _mm_loadu_ps(a.as_ptr());
+                let vb = _mm_loadu_ps(b.as_ptr());
                 _mm_movemask_ps(_mm_cmple_ps(va, vb)) as u32
-            } << k;
+            } << (4 * k);
         }
         m
     }
