@@ -96,7 +96,7 @@ impl Ray {
     /// assert_eq!(c.ray.dir, Vec3::new(0.0, 3e30 / 2f32.powi(101), -0.0));
     /// assert_eq!(c.original_t(1.0), 2f32.powi(-101));
     /// ```
-    #[inline]
+    #[inline(always)]
     pub fn canonical(&self) -> Option<CanonicalRay> {
         CanonicalRay::new(self)
     }
@@ -170,7 +170,7 @@ impl CanonicalRay {
     };
 
     /// The canonical form of `ray`, or `None` when it is not traceable.
-    #[inline]
+    #[inline(always)]
     pub fn new(ray: &Ray) -> Option<CanonicalRay> {
         if !ray.is_traceable() {
             return None;
@@ -191,37 +191,27 @@ impl CanonicalRay {
                 y as f32
             }
         };
-        let mut c = CanonicalRay {
+        // Rounding to nearest (ties to even) is symmetric, so the smallest
+        // canonical parameter whose original value is at least `t_max` is
+        // `-last_at_most(-t_max)`. (Both found before the ray is made, from
+        // the factor alone: built in place, not patched through memory.)
+        let f = Factor(to_original);
+        Some(CanonicalRay {
             ray: Ray {
                 origin: ray.origin,
                 dir: Vec3::new(scale(ray.dir.x), scale(ray.dir.y), scale(ray.dir.z)),
-                t_min: ray.t_min,
-                t_max: ray.t_max,
+                t_min: f.last_at_most(ray.t_min),
+                t_max: -f.last_at_most(-ray.t_max),
             },
             to_original,
-        };
-        c.ray.t_min = c.last_at_most(ray.t_min);
-        // Rounding to nearest (ties to even) is symmetric, so the smallest
-        // canonical parameter whose original value is at least `t_max` is
-        // `-last_at_most(-t_max)`.
-        c.ray.t_max = -c.last_at_most(-ray.t_max);
-        Some(c)
+        })
     }
 
     /// A canonical parameter as the original ray's: times `2^-e`, rounded
     /// once (exact unless the result is below the normal range).
     #[inline]
     pub fn original_t(&self, t: f32) -> f32 {
-        (f64::from(t) * self.to_original) as f32
-    }
-
-    /// `2^e`, the inverse of `to_original` (`2^-e`), exactly: a power of
-    /// two's exponent field negated. Multiplying by it is dividing by
-    /// `to_original`, exactly (the products of `f32` values and `2^e` stay
-    /// in `f64`'s normal range), without a division's latency.
-    #[inline(always)]
-    fn to_canonical(&self) -> f64 {
-        f64::from_bits((2 * 1023 << 52) - self.to_original.to_bits())
+        Factor(self.to_original).original_t(t)
     }
 
     /// The largest canonical parameter whose original value is at most `t`
@@ -230,11 +220,40 @@ impl CanonicalRay {
     /// conversion is exact it is the canonical parameter of `t` itself.
     #[inline]
     pub fn last_at_most(&self, t: f32) -> f32 {
+        Factor(self.to_original).last_at_most(t)
+    }
+}
+
+/// A canonical ray's factor `2^-e` (`to_original`), by value: what the
+/// conversions of parameters need, kept in registers.
+#[derive(Clone, Copy)]
+struct Factor(f64);
+
+impl Factor {
+    /// See [`CanonicalRay::original_t`].
+    #[inline(always)]
+    fn original_t(self, t: f32) -> f32 {
+        (f64::from(t) * self.0) as f32
+    }
+
+    /// `2^e`, the inverse of `2^-e`, exactly: a power of two's exponent
+    /// field negated. Multiplying by it is dividing by `2^-e`, exactly (the
+    /// products of `f32` values and `2^e` stay in `f64`'s normal range),
+    /// without a division's latency.
+    #[inline(always)]
+    fn to_canonical(self) -> f64 {
+        f64::from_bits((2 * 1023 << 52) - self.0.to_bits())
+    }
+
+    /// See [`CanonicalRay::last_at_most`].
+    #[inline(always)]
+    fn last_at_most(self, t: f32) -> f32 {
+        let to_original = self.0;
         // With a factor above 1 the least denormal converts to more than
         // 0, so +0 is the answer for +0: the common `t_min` of unit-length
         // rays needs no `f64` round trip.
-        let zero_up = t.to_bits() == 0 && self.to_original > 1.0;
-        if self.to_original == 1.0 || t == f32::INFINITY || zero_up {
+        let zero_up = t.to_bits() == 0 && to_original > 1.0;
+        if to_original == 1.0 || t == f32::INFINITY || zero_up {
             return t;
         }
         if t == f32::NEG_INFINITY {
@@ -255,17 +274,18 @@ impl CanonicalRay {
         let to_canonical = self.to_canonical();
         let x = (f64::from(t) * to_canonical) as f32;
         let normal = |v: f32| v.abs() >= MIN_EXACT && v.abs() < f32::INFINITY;
-        if normal(t) && normal(x) && f64::from(x) * self.to_original == f64::from(t) {
+        if normal(t) && normal(x) && f64::from(x) * to_original == f64::from(t) {
             return x;
         }
         self.last_at_most_by_midpoint(t)
     }
 
-    /// [`CanonicalRay::last_at_most`] where `t` or its canonical parameter
+    /// [`Factor::last_at_most`] where `t` or its canonical parameter
     /// is not normal or not finite, for any `t` but NaN and +inf (whose
     /// answer is +inf): out of the line of the hits' common case.
     #[inline(never)]
-    fn last_at_most_by_midpoint(&self, t: f32) -> f32 {
+    fn last_at_most_by_midpoint(self, t: f32) -> f32 {
+        let to_original = self.0;
         let to_canonical = self.to_canonical();
         // Original values below the midpoint of `t` and the next value up
         // round to at most `t`; with -inf and +inf counted as -2^128 and
@@ -292,7 +312,7 @@ impl CanonicalRay {
         debug_assert!(
             self.original_t(x) <= t && self.original_t(x.next_up()) > t,
             "last_at_most({t}) = {x} for the factor {}",
-            self.to_original
+            to_original
         );
         x
     }
@@ -416,7 +436,8 @@ mod tests {
             // (+inf is every ray's own answer, outside the midpoint rule;
             // of the zeros, the answers may differ in sign only.)
             for t in parameters().into_iter().filter(|&t| t < f32::INFINITY) {
-                let (short, mid) = (c.last_at_most(t), c.last_at_most_by_midpoint(t));
+                let f = Factor(c.to_original);
+                let (short, mid) = (c.last_at_most(t), f.last_at_most_by_midpoint(t));
                 assert!(short == mid, "{d}: {t} gives {short}, not {mid}");
             }
         }
@@ -427,15 +448,12 @@ mod tests {
         // Every factor a direction can give: its largest component's
         // exponent runs from the least denormal's to f32::MAX's.
         for e in -149..=127 {
-            let c = CanonicalRay {
-                to_original: pow2(-e),
-                ..CanonicalRay::PLACEHOLDER
-            };
-            assert_eq!(c.to_canonical(), pow2(e));
+            let f = Factor(pow2(-e));
+            assert_eq!(f.to_canonical(), pow2(e));
             for t in parameters().into_iter().filter(|t| t.is_finite()) {
                 let mid = (f64::from(t) + f64::from(t.next_up())) * 0.5;
                 for v in [f64::from(t), mid, 2f64.powi(128)] {
-                    assert_eq!(v * c.to_canonical(), v / c.to_original, "{v} at 2^{e}");
+                    assert_eq!(v * f.to_canonical(), v / f.0, "{v} at 2^{e}");
                 }
             }
         }
