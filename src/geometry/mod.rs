@@ -19,7 +19,7 @@ pub use mesh::{Mesh, MAX_TRIANGLES};
 pub use overlap::{straddler_sides, triangle_touches_box};
 pub use ray::{CanonicalRay, Hit, Ray};
 pub use transform::Transform;
-pub(crate) use triangle::intersect_lane;
+pub(crate) use triangle::{intersect_lane, lane_edges, LaneEdges};
 pub use triangle::{intersect_triangle, RayShear, TriangleHit};
 
 /// `v` as an array of four, the fourth zero: indexed by an axis `& 3`, a

@@ -169,17 +169,53 @@ pub(crate) fn intersect_lane(
     t_min: f32,
     t_max: f32,
 ) -> LaneHit {
-    let e = Edges::new(sx, sy, abc);
-    let (h, det) = e.hit(sz, abc);
-    // Bitwise `&` and `|` of the conditions, not `&&` and `||`: no branch.
-    let (certain, inside) = (e.certain(), !e.opposite_signs());
-    let conditioned = e.is_conditioned(det, h.t);
-    LaneHit {
-        t: h.t,
-        u: h.u,
-        v: h.v,
-        hit: certain & inside & conditioned & (h.t > t_min) & (h.t < t_max),
-        exact: !certain | (inside & !conditioned),
+    lane_edges(sx, sy, abc).finish(sz, abc, t_min, t_max)
+}
+
+/// The first half of [`intersect_lane`]: the edge functions, so that a
+/// loop over lanes can see whether any lane may hit before it measures
+/// distances (a division) for all of them.
+#[inline(always)]
+pub(crate) fn lane_edges(sx: f32, sy: f32, abc: &[[f32; 3]; 3]) -> LaneEdges {
+    LaneEdges(Edges::new(sx, sy, abc))
+}
+
+/// The edge functions of a lane (see [`lane_edges`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct LaneEdges(Edges);
+
+impl LaneEdges {
+    /// Edge functions of no triangle: a lane that can hit nothing.
+    pub(crate) const NONE: LaneEdges = LaneEdges(Edges {
+        u: 1.0,
+        v: 1.0,
+        w: -1.0,
+        big: 0.0,
+    });
+
+    /// False when the lane certainly misses: its edge functions are
+    /// certain and of opposite signs, so [`LaneEdges::finish`] finds
+    /// neither a hit nor a lane to decide in `f64`.
+    #[inline(always)]
+    pub(crate) fn may_hit(&self) -> bool {
+        !self.0.certain() | !self.0.opposite_signs()
+    }
+
+    /// The second half of [`intersect_lane`], from the same vertices.
+    #[inline(always)]
+    pub(crate) fn finish(&self, sz: f32, abc: &[[f32; 3]; 3], t_min: f32, t_max: f32) -> LaneHit {
+        let e = self.0;
+        let (h, det) = e.hit(sz, abc);
+        // Bitwise `&` and `|` of the conditions, not `&&` and `||`: no branch.
+        let (certain, inside) = (e.certain(), !e.opposite_signs());
+        let conditioned = e.is_conditioned(det, h.t);
+        LaneHit {
+            t: h.t,
+            u: h.u,
+            v: h.v,
+            hit: certain & inside & conditioned & (h.t > t_min) & (h.t < t_max),
+            exact: !certain | (inside & !conditioned),
+        }
     }
 }
 
@@ -461,6 +497,11 @@ mod tests {
                 }
                 // The lane form agrees where it decides itself.
                 let l = intersect_lane(shear.sx, shear.sy, shear.sz, &lane, f32::MIN, f32::MAX);
+                // A lane the edge functions rule out has nothing to finish.
+                if !lane_edges(shear.sx, shear.sy, &lane).may_hit() {
+                    assert!(!l.hit && !l.exact, "{o} + t {d}: ruled out, then {l:?}");
+                }
+                assert!(!LaneEdges::NONE.may_hit());
                 if !l.exact {
                     let want = intersect_triangle(&shear, a, b, c, f32::MIN, f32::MAX);
                     assert_eq!(

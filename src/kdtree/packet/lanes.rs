@@ -5,7 +5,7 @@ use glam::Vec3;
 use super::setup::Packet;
 use super::walk::Best;
 use super::{for_each_lane, Lanes, N};
-use crate::geometry::{axes4, intersect_lane, intersect_triangle, TriangleHit};
+use crate::geometry::{axes4, intersect_triangle, lane_edges, LaneEdges, TriangleHit};
 use crate::kdtree::KdTree;
 
 /// The bit mask of the lanes where `f(lane)` holds.
@@ -73,7 +73,7 @@ impl KdTree {
     /// nearest hit (ties to the smaller index, as `Hit::is_before`).
     #[inline(always)]
     pub(super) fn closest_in_triangle(&self, p: &Packet, prim: u32, m: u32, best: &mut Best) {
-        let lanes = p.triangle_lanes(self.triangles[prim as usize]);
+        let lanes = p.triangle_lanes(self.triangles[prim as usize], m);
         for_each_lane(m & lanes.hit, |i| {
             let h = TriangleHit {
                 t: lanes.t[i],
@@ -95,7 +95,7 @@ impl KdTree {
     /// The lanes of `m` that hit triangle `prim` anywhere in their interval.
     #[inline(always)]
     pub(super) fn any_in_triangle(&self, p: &Packet, prim: u32, m: u32) -> u32 {
-        let lanes = p.triangle_lanes(self.triangles[prim as usize]);
+        let lanes = p.triangle_lanes(self.triangles[prim as usize], m);
         let mut hit = m & lanes.hit;
         for_each_lane(m & lanes.exact, |i| {
             let ray = &p.rays[i].ray;
@@ -125,7 +125,7 @@ impl Packet {
     /// The watertight test (`intersect_triangle`) of one triangle on every
     /// lane, in the same operations and order as the scalar test.
     #[inline(always)]
-    pub(super) fn triangle_lanes(&self, [p0, p1, p2]: [Vec3; 3]) -> TriangleLanes {
+    pub(super) fn triangle_lanes(&self, [p0, p1, p2]: [Vec3; 3], m: u32) -> TriangleLanes {
         // Indexed loads (`& 3` is a no-op that drops the bounds check; see
         // `axes4`), not `Vec3`'s index, a branch on the axis.
         let [kx, ky, kz] = self.k.map(|k| k & 3);
@@ -141,22 +141,28 @@ impl Packet {
             u: [0.0; N],
             v: [0.0; N],
         };
-        let mut hit = [false; N];
-        let mut exact = [false; N];
-        for i in 0..N {
-            let abc = [
+        let abc = |i: usize| {
+            [
                 [p0x - ox[i], p0y - oy[i], p0z - oz[i]],
                 [p1x - ox[i], p1y - oy[i], p1z - oz[i]],
                 [p2x - ox[i], p2y - oy[i], p2z - oz[i]],
-            ];
-            let h = intersect_lane(
-                self.sx[i],
-                self.sy[i],
-                self.sz[i],
-                &abc,
-                self.t_min[i],
-                self.t_max[i],
-            );
+            ]
+        };
+        // The edge functions first: when no lane of `m` may hit (all
+        // certain misses, the common case), the distances are not measured.
+        let mut edges = [LaneEdges::NONE; N];
+        let mut may_hit = [false; N];
+        for i in 0..N {
+            edges[i] = lane_edges(self.sx[i], self.sy[i], &abc(i));
+            may_hit[i] = edges[i].may_hit();
+        }
+        if m & mask_of(&may_hit) == 0 {
+            return out;
+        }
+        let mut hit = [false; N];
+        let mut exact = [false; N];
+        for i in 0..N {
+            let h = edges[i].finish(self.sz[i], &abc(i), self.t_min[i], self.t_max[i]);
             (out.t[i], out.u[i], out.v[i]) = (h.t, h.u, h.v);
             (hit[i], exact[i]) = (h.hit, h.exact);
         }
