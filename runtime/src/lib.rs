@@ -70,6 +70,7 @@ mod pool;
 mod prefetch;
 mod reentry;
 mod sleep;
+mod stack;
 mod tasks;
 
 pub use arena::{ChunkPool, ChunkReserve, ChunkStack, Span};
@@ -78,6 +79,7 @@ pub use error::Error;
 pub use lanes::{count_sides, truncate4, truncate4_shl, Splat8};
 pub use pool::WorkerPool;
 pub use prefetch::prefetch;
+pub use stack::FixedStack;
 pub use tasks::{TaskContext, TaskPool};
 
 use std::ops::Range;

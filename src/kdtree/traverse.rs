@@ -86,6 +86,11 @@ pub(super) fn axis_tolerance(tol: f32, slack: f32, inv: f32) -> f32 {
     (slack * inv.abs()).max(tol).min(f32::MAX)
 }
 
+/// The single-ray stack of postponed subtrees, one per tree level (its
+/// slots stay uninitialised until pushed; zeroing them was 3% of a ray's
+/// instructions).
+type Stack = kdray_runtime::FixedStack<Entry, { MAX_DEPTH + 1 }>;
+
 /// A subtree to visit: its node and the ray's interval in its cell.
 #[derive(Clone, Copy, Default)]
 pub(super) struct Entry {
@@ -186,8 +191,7 @@ impl NodeTree {
     where
         F: FnMut(u32, &mut f32),
     {
-        let mut stack = [Entry::default(); MAX_DEPTH + 1];
-        let mut sp = 0usize;
+        let mut stack = Stack::new();
         let Entry {
             mut node,
             mut t0,
@@ -203,18 +207,16 @@ impl NodeTree {
                 } else {
                     let step = p.step(node, &n, t0, t1);
                     if let Some(far) = step.far {
-                        stack[sp] = far;
-                        sp += 1;
+                        stack.push(far);
                     }
                     (node, t0, t1) = (step.near.node, step.near.t0, step.near.t1);
                     continue;
                 }
             }
-            if sp == 0 {
+            let Some(next) = stack.pop() else {
                 return;
-            }
-            sp -= 1;
-            Entry { node, t0, t1 } = stack[sp];
+            };
+            Entry { node, t0, t1 } = next;
         }
     }
 
@@ -249,8 +251,7 @@ impl NodeTree {
     where
         F: FnMut(u32) -> bool,
     {
-        let mut stack = [Entry::default(); MAX_DEPTH + 1];
-        let mut sp = 0usize;
+        let mut stack = Stack::new();
         let Entry {
             mut node,
             mut t0,
@@ -265,17 +266,15 @@ impl NodeTree {
             } else {
                 let step = p.step(node, &n, t0, t1);
                 if let Some(far) = step.far {
-                    stack[sp] = far;
-                    sp += 1;
+                    stack.push(far);
                 }
                 (node, t0, t1) = (step.near.node, step.near.t0, step.near.t1);
                 continue;
             }
-            if sp == 0 {
+            let Some(next) = stack.pop() else {
                 return false;
-            }
-            sp -= 1;
-            Entry { node, t0, t1 } = stack[sp];
+            };
+            Entry { node, t0, t1 } = next;
         }
     }
 }

@@ -2,8 +2,6 @@
 //! step for all lanes, and the hand-off of a lone lane to the single-ray
 //! traversal.
 
-use std::mem::MaybeUninit;
-
 use super::lanes::mask_le;
 use super::setup::Packet;
 use super::{for_each_lane, Lanes, DIVERGED_LANES, N};
@@ -21,41 +19,11 @@ pub(super) struct Entry {
     pub(super) mask: u32,
 }
 
-/// The packet's one stack of postponed subtrees. Its slots stay
+/// The packet's one stack of postponed subtrees (its slots stay
 /// uninitialised until pushed: zeroing 9 KiB per packet was a measurable
-/// share of a frame.
-pub(super) struct Stack {
-    entries: [MaybeUninit<Entry>; MAX_DEPTH + 1],
-    len: usize,
-}
-
-impl Stack {
-    #[inline(always)]
-    fn new() -> Stack {
-        Stack {
-            entries: [const { MaybeUninit::uninit() }; MAX_DEPTH + 1],
-            len: 0,
-        }
-    }
-
-    /// Postpones `entry` (panics past `MAX_DEPTH + 1` entries, as the
-    /// single-ray stack does; the validator bounds tree depth).
-    #[inline(always)]
-    fn push(&mut self, entry: Entry) {
-        self.entries[self.len].write(entry);
-        self.len += 1;
-    }
-
-    /// The most recently postponed entry.
-    #[inline(always)]
-    fn pop(&mut self) -> Option<Entry> {
-        self.len = self.len.checked_sub(1)?;
-        // SAFETY: every slot below the old `len` was written by `push`
-        // (which writes slot `len`, then increments it) and has not been
-        // popped since; `Entry` is `Copy`, so reading it out is a copy.
-        Some(unsafe { self.entries[self.len].assume_init_read() })
-    }
-}
+/// share of a frame; it panics past `MAX_DEPTH + 1` entries, as the
+/// single-ray stack does, and the validator bounds tree depth).
+pub(super) type Stack = kdray_runtime::FixedStack<Entry, { MAX_DEPTH + 1 }>;
 
 /// The best hit of every lane so far (`prim == u32::MAX`: none yet), `t`
 /// in the original ray's units, and the canonical parameter beyond which
