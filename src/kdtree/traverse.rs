@@ -116,6 +116,7 @@ pub(super) struct Prepared {
 impl NodeTree {
     /// Prepare a canonical ray (`CanonicalRay::ray`) for traversal, with
     /// the root and the ray's interval in it to start from.
+    #[inline(always)]
     fn prepare(&self, ray: &Ray) -> Option<(Prepared, Entry)> {
         if self.prim_count == 0 || !ray.is_traceable() {
             return None;
