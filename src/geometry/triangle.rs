@@ -130,7 +130,7 @@ impl RayShear {
 /// triangles and rays in the triangle's plane never hit. The decision is
 /// exact for the sheared triangle and a hit's point lies in it (see the
 /// module docs).
-#[inline]
+#[inline(always)]
 pub fn intersect_triangle(
     ray: &RayShear,
     p0: Vec3,
