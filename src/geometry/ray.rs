@@ -242,7 +242,7 @@ impl Factor {
     /// without a division's latency.
     #[inline(always)]
     fn to_canonical(self) -> f64 {
-        f64::from_bits((2 * 1023 << 52) - self.0.to_bits())
+        f64::from_bits(((2 * 1023) << 52) - self.0.to_bits())
     }
 
     /// See [`CanonicalRay::last_at_most`].
