@@ -433,10 +433,10 @@ mod tests {
             .chain([Vec3::X, Vec3::new(0.6, -0.8, 0.0)])
         {
             let c = Ray::new(Vec3::ZERO, d).canonical().unwrap();
+            let f = Factor(c.to_original);
             // (+inf is every ray's own answer, outside the midpoint rule;
             // of the zeros, the answers may differ in sign only.)
             for t in parameters().into_iter().filter(|&t| t < f32::INFINITY) {
-                let f = Factor(c.to_original);
                 let (short, mid) = (c.last_at_most(t), f.last_at_most_by_midpoint(t));
                 assert!(short == mid, "{d}: {t} gives {short}, not {mid}");
             }

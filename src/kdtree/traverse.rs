@@ -92,7 +92,7 @@ pub(super) fn axis_tolerance(tol: f32, slack: f32, inv: f32) -> f32 {
 type Stack = kdray_runtime::FixedStack<Entry, { MAX_DEPTH + 1 }>;
 
 /// A subtree to visit: its node and the ray's interval in its cell.
-#[derive(Clone, Copy, Default)]
+#[derive(Clone, Copy)]
 pub(super) struct Entry {
     pub node: u32,
     pub t0: f32,

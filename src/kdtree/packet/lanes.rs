@@ -150,6 +150,9 @@ impl Packet {
         };
         // The edge functions first: when no lane of `m` may hit (all
         // certain misses, the common case), the distances are not measured.
+        // (The relative vertices are recomputed below rather than kept:
+        // nine subtractions a lane against 36 floats stored and loaded.
+        // Filling the arrays with `array::from_fn` measured slower.)
         let mut edges = [LaneEdges::NONE; N];
         let mut may_hit = [false; N];
         for i in 0..N {
