@@ -32,14 +32,29 @@ use crate::Error;
 /// at this size costs less than sorting and sweeping events.
 pub(super) const DIRECT_MAX: usize = 32;
 
-/// Room for the candidate planes of one axis: two a box, in whole eights.
-const CANDIDATES: usize = 2 * DIRECT_MAX + 8;
+/// Room for the candidate planes of one axis: two a box, in whole eights,
+/// rounded up to a power of two (indices masked with [`PLANE_MASK`]).
+const CANDIDATES: usize = (2 * DIRECT_MAX + 8).next_power_of_two();
 
-/// The boxes of one node, clipped to its cell, with their primitives, in
-/// the order of the list the small subtree started from.
+/// Masks an index below [`CANDIDATES`] into range.
+const PLANE_MASK: usize = CANDIDATES - 1;
+
+/// The boxes of one node with their primitives, in the order of the list
+/// the small subtree started from. The boxes are clipped to the cell of
+/// the small subtree's root, not to the node's own: for a plane strictly
+/// inside the node's cell a box is on the same sides, its bounds inside the
+/// cell are the same candidates, and it lies in a face of the cell when
+/// its bound reaches the face, clipped or not (every box of a node reaches
+/// its cell: a child gets the boxes on its side of the plane). So a child
+/// is its parent's boxes copied, with nothing to clip.
 #[derive(Clone, Copy, Debug)]
 struct Slab {
     boxes: [PrimBox; DIRECT_MAX],
+    /// Each box's lowest position a plane must reach to have it on its
+    /// left, on each axis: its lower bound when it is flat on the axis,
+    /// else the next float above (`pos >= from` is `lo < pos`, or for a
+    /// flat box `lo <= pos`).
+    from: [Vec3A; DIRECT_MAX],
     ids: [u32; DIRECT_MAX],
 }
 
@@ -47,6 +62,7 @@ impl Default for Slab {
     fn default() -> Self {
         Slab {
             boxes: [PrimBox::default(); DIRECT_MAX],
+            from: [Vec3A::ZERO; DIRECT_MAX],
             ids: [0; DIRECT_MAX],
         }
     }
@@ -61,10 +77,7 @@ pub(super) struct DirectScratch {
     slabs: Vec<Slab>,
     /// Candidate positions; unused lanes at infinity, outside every cell.
     planes: [f32; CANDIDATES],
-    /// Each box's lowest position a plane must reach to have it on its
-    /// left, broadcast: its lower bound when it is flat on the axis, else
-    /// the next float above (`pos >= left_from` is `lo < pos`, or for a
-    /// flat box `lo <= pos`).
+    /// Each box's `from` on the axis (see [`Slab::from`]), broadcast.
     left_from: [Splat8; DIRECT_MAX],
     /// Each box's upper bound, broadcast (`pos < hi`: it is on the right).
     right_below: [Splat8; DIRECT_MAX],
@@ -128,20 +141,24 @@ impl DirectScratch {
         best: &mut Best,
     ) {
         let (cmin, cmax) = (cell.min[A], cell.max[A]);
-        let boxes = &self.slabs[slot].boxes[..n];
+        let slab = &self.slabs[slot];
+        let boxes = &slab.boxes[..n];
         // The lowest top and the highest bottom: whether a box lies flat
         // in a face of the cell.
         let (mut low_top, mut high_bottom) = (f32::INFINITY, f32::NEG_INFINITY);
-        // The planes strictly inside the cell, each box's top only where
-        // it is not its bottom: written in turn, kept by moving on.
+        // The candidates: every bound above the cell's bottom, each box's
+        // top only where it is not its bottom and is below the cell's top
+        // (the cost drops those outside the cell), written in turn, kept
+        // by moving on. At most `2 * DIRECT_MAX` of them: the index mask
+        // only tells the compiler so.
         let mut planes = 0;
-        for (i, b) in boxes.iter().enumerate() {
+        for ((i, b), from) in boxes.iter().enumerate().zip(&slab.from) {
             let (lo, hi) = (lane::<A>(b.lo), lane::<A>(b.hi));
-            self.planes[planes] = lo;
+            self.planes[planes & PLANE_MASK] = lo;
             planes += usize::from(lo > cmin);
-            self.planes[planes] = hi;
+            self.planes[planes & PLANE_MASK] = hi;
             planes += usize::from((hi > lo) & (hi < cmax));
-            self.left_from[i] = Splat8::new(if lo == hi { lo } else { above(lo) });
+            self.left_from[i] = Splat8::new(lane::<A>(*from));
             self.right_below[i] = Splat8::new(hi);
             low_top = if hi < low_top { hi } else { low_top };
             high_bottom = if lo > high_bottom { lo } else { high_bottom };
@@ -151,12 +168,13 @@ impl DirectScratch {
         self.planes[planes..eights].fill(f32::INFINITY);
         let n32 = n as u32;
         let axis_cost = AxisCost::new(params, cell, inv_area, A);
-        // The boxes with a bound at `face`: (lower bounds, upper bounds).
-        let at_face = |face: f32| {
+        // The boxes whose bounds, clipped to the cell, are at its lower
+        // (upper) face: at or below (above) it, unclipped.
+        let at_face = |reaches: fn(f32, f32) -> bool, face: f32| {
             boxes.iter().fold((0u32, 0u32), |(l, h), b| {
                 (
-                    l + u32::from(lane::<A>(b.lo) == face),
-                    h + u32::from(lane::<A>(b.hi) == face),
+                    l + u32::from(reaches(lane::<A>(b.lo), face)),
+                    h + u32::from(reaches(lane::<A>(b.hi), face)),
                 )
             })
         };
@@ -164,7 +182,7 @@ impl DirectScratch {
         // it): the plane one ulp inside cuts them off. The sweep meets it
         // first on the axis.
         if low_top <= cmin {
-            let (lo_at_min, hi_at_min) = at_face(cmin);
+            let (lo_at_min, hi_at_min) = at_face(|x, face| x <= face, cmin);
             axis_cost.keep_better(best, cmin.next_up(), lo_at_min, n32 - hi_at_min);
         }
         let cost = AxesCost::on_axis(params, cell, inv_area, A);
@@ -198,7 +216,7 @@ impl DirectScratch {
         lanes.keep_in(A, best);
         // Boxes flat in the upper face, met last.
         if high_bottom >= cmax {
-            let (lo_at_max, hi_at_max) = at_face(cmax);
+            let (lo_at_max, hi_at_max) = at_face(|x, face| x >= face, cmax);
             axis_cost.keep_better(best, cmax.next_down(), n32 - lo_at_max, hi_at_max);
         }
     }
@@ -294,26 +312,27 @@ impl TieBest {
     /// they had been offered to it in increasing order of position.
     #[inline]
     fn keep_in(&self, axis: usize, best: &mut Best) {
-        // The lane of the cheapest, the lowest of equal costs, read from
-        // arrays (an index into a vector is a jump table): no branch.
-        let first = |cost: [f32; 4], pos: [f32; 4]| {
-            let mut at = 0;
-            for k in 1..4 {
-                let better = (cost[k] < cost[at]) | ((cost[k] == cost[at]) & (pos[k] < pos[at]));
-                at = select_unpredictable(better, k, at);
-            }
-            (cost[at], pos[at], at)
+        // The cheapest of the lanes and, of equal costs, the lowest: found
+        // by horizontal minimums, with no branch. Lanes of one cost and one
+        // position hold the same plane (the counts are the position's).
+        let first = |cost: Vec4, pos: Vec4| {
+            let cheapest = cost.min_element();
+            let lowest =
+                Vec4::select(cost.cmpeq(Vec4::splat(cheapest)), pos, Vec4::INFINITY).min_element();
+            (cheapest, lowest)
         };
-        let (cost, pos, k) = first(self.any_cost.to_array(), self.any_pos.to_array());
+        let (cost, pos) = first(self.any_cost, self.any_pos);
         if cost < best.any.cost {
+            let lane =
+                self.any_cost.cmpeq(Vec4::splat(cost)) & self.any_pos.cmpeq(Vec4::splat(pos));
             best.any = Split {
                 axis,
                 pos,
                 cost,
-                empty: (self.any_empty.bitmask() >> k) & 1 != 0,
+                empty: (lane & self.any_empty).any(),
             };
         }
-        let (cost, pos, _) = first(self.full_cost.to_array(), self.full_pos.to_array());
+        let (cost, pos) = first(self.full_cost, self.full_pos);
         if cost < best.full.cost {
             best.full = Split {
                 axis,
@@ -377,9 +396,37 @@ const GOES_LEFT: u8 = 1;
 const GOES_RIGHT: u8 = 2;
 
 impl<S: Spawn> Subtree<'_, S> {
+    /// Build the subtree of the `n` boxes written to slab 0 (see
+    /// [`DirectScratch::root`]), clipped to `cell`, at `depth` with
+    /// reference growth `dup`.
+    pub(super) fn direct_root(
+        &mut self,
+        cell: Aabb,
+        n: usize,
+        depth: usize,
+        dup: f32,
+    ) -> Result<(), Error> {
+        let slab = &mut self.ws.direct.slabs[0];
+        // Every box reaches the cell (see `Slab`): clipped to it, none is
+        // empty.
+        debug_assert!(slab.boxes[..n].iter().all(|b| !b.is_empty()));
+        for (b, from) in slab.boxes[..n].iter().zip(&mut slab.from) {
+            let lane = |a: usize| {
+                let (lo, hi) = (b.lo[a], b.hi[a]);
+                if lo == hi {
+                    lo
+                } else {
+                    above(lo)
+                }
+            };
+            *from = Vec3A::new(lane(0), lane(1), lane(2));
+        }
+        self.direct_node(0, cell, n, depth, dup)
+    }
+
     /// Build the subtree of the node whose boxes are in slab `slot`: `n`
-    /// of them, clipped to `cell`, at `depth` with reference growth `dup`.
-    pub(super) fn direct_node(
+    /// of them, reaching `cell`, at `depth` with reference growth `dup`.
+    fn direct_node(
         &mut self,
         slot: usize,
         cell: Aabb,
@@ -433,31 +480,20 @@ impl<S: Spawn> Subtree<'_, S> {
         }
         // The children: the left one in the next slab, the right one over
         // this one (a box is read before any box at or after it is
-        // written). Each box clipped to its child's cell: on the split
-        // axis only, where it changes only the straddlers.
+        // written), each box as it is (see `Slab`).
         let (below, above) = direct.slabs.split_at_mut(slot + 1);
         let (slab, left_slab) = (&mut below[slot], &mut above[0]);
-        let mut clip_hi = Vec3A::INFINITY;
-        clip_hi[axis] = pos;
-        let mut clip_lo = Vec3A::NEG_INFINITY;
-        clip_lo[axis] = pos;
         let mut at = 0;
         for (i, &side) in sides[..n].iter().enumerate() {
-            let b = slab.boxes[i];
-            left_slab.boxes[at] = PrimBox {
-                lo: b.lo,
-                hi: b.hi.min(clip_hi),
-            };
+            left_slab.boxes[at] = slab.boxes[i];
+            left_slab.from[at] = slab.from[i];
             left_slab.ids[at] = slab.ids[i];
             at += usize::from(side & GOES_LEFT != 0);
         }
         let mut at = 0;
         for (i, &side) in sides[..n].iter().enumerate() {
-            let b = slab.boxes[i];
-            slab.boxes[at] = PrimBox {
-                lo: b.lo.max(clip_lo),
-                hi: b.hi,
-            };
+            slab.boxes[at] = slab.boxes[i];
+            slab.from[at] = slab.from[i];
             slab.ids[at] = slab.ids[i];
             at += usize::from(side & GOES_RIGHT != 0);
         }
@@ -575,8 +611,13 @@ mod tests {
         let cell = Aabb::new(Vec3::ZERO, Vec3::splat(1.5));
         let mut inner = 0;
         for trial in 0..600 {
-            let n = 2 + trial % 63;
-            let tris = grid_triangles(&mut seed, n);
+            // The triangles whose boxes reach the cell: a builder's lists
+            // hold no others (its children get the boxes on their sides).
+            let tris: Vec<_> = grid_triangles(&mut seed, 2 + trial % 63)
+                .into_iter()
+                .filter(|t| !Aabb::of_triangle(t).intersection(cell).is_empty())
+                .collect();
+            let n = tris.len();
             let threshold = if n <= DIRECT_MAX { DIRECT_MAX } else { 64 };
             let events = small_tree(&tris, cell, threshold, 0);
             let direct = small_tree(&tris, cell, threshold, DIRECT_MAX);

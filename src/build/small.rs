@@ -150,7 +150,7 @@ impl<S: Spawn> Subtree<'_, S> {
             for &p in stacks[stack].get(span) {
                 root.push(p, boxes[p as usize].clip(&cell_box));
             }
-            return self.direct_node(0, cell, n, depth, dup);
+            return self.direct_root(cell, n, depth, dup);
         }
         let Workspace {
             stacks,
@@ -200,7 +200,7 @@ impl<S: Spawn> Subtree<'_, S> {
         }
         if n <= params.direct_max {
             self.direct_from_events(&ev);
-            return self.direct_node(0, cell, n, depth, dup);
+            return self.direct_root(cell, n, depth, dup);
         }
         // The sweep, over the lists as they are.
         let inv_area = 1.0 / cell.surface_area();
