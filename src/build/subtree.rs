@@ -222,7 +222,8 @@ impl SharedChunks {
 pub(super) trait Spawn {
     /// Offer a right child (cell, geometry box, primitive list) at `depth` in
     /// the tree, `heap` its position in the subtree (root 1, children of `h`
-    /// at `2h` and `2h + 1`), to another worker; `at` says where it hangs.
+    /// at `2h` and `2h + 1`, but a child beside an empty one at `h`), to
+    /// another worker; `at` says where it hangs.
     /// Returns true when the child was taken; the subtree then leaves it out.
     fn try_spawn(&mut self, child: &Child<'_>, at: LinkPoint) -> bool;
 
@@ -306,7 +307,7 @@ impl<S: Spawn> Subtree<'_, S> {
     /// Build the subtree of `cell` over the list `span` of stack `stack`;
     /// `geom` is the tight box of the list's boxes clipped to the cell;
     /// `depth` counts from the root of the whole tree, `heap` is the node's
-    /// heap position in this subtree (1 at its root), `dup` the reference
+    /// heap position in this subtree (1 at its root, see [`Spawn`]), `dup` the reference
     /// growth of the path down to it (see [`Params::max_duplication`]).
     #[allow(clippy::too_many_arguments)]
     pub(super) fn build(
@@ -448,9 +449,24 @@ impl<S: Spawn> Subtree<'_, S> {
         };
         let (left_cell, right_cell) = cell.split(split.axis, part.pos);
         // Left child first, right child after it (or on another worker).
+        // A child beside an empty one takes its parent's heap position: a
+        // cut-off of empty space spends no level of the offers, which go
+        // down by splits of the primitives. It is never offered itself (a
+        // left child never is; a right child with the whole list would only
+        // move its parent's work), the empty child makes no nodes below it
+        // and is not offered either, so no two offered children share a
+        // position.
         let (left_heap, right_heap) = (
-            heap.saturating_mul(2),
-            heap.saturating_mul(2).saturating_add(1),
+            if part.right == 0 {
+                heap
+            } else {
+                heap.saturating_mul(2)
+            },
+            if all_right {
+                heap
+            } else {
+                heap.saturating_mul(2).saturating_add(1)
+            },
         );
         if all_left {
             self.kept_bins = keep;
@@ -483,7 +499,10 @@ impl<S: Spawn> Subtree<'_, S> {
             heap: right_heap,
             dup: child_dup,
         };
-        if !self.spawn.try_spawn(&child, at) {
+        // An empty child is a leaf at once, and a child with the whole list
+        // is all that is left of this node's work: neither is offered.
+        let offer = !all_right && part.right > 0;
+        if !(offer && self.spawn.try_spawn(&child, at)) {
             if all_right {
                 self.kept_bins = keep;
             }
