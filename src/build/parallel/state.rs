@@ -1,0 +1,158 @@
+//! The parallel builder's memory, kept from frame to frame: each worker's
+//! workspace and outputs, and its sizing before a frame and recycling
+//! after one.
+
+use kdray_runtime::TaskPool;
+use parking_lot::Mutex;
+
+use super::merge::{Block, Link, Placed};
+use super::spawn::{spawn_levels, Offer, Offers};
+use super::Task;
+use crate::build::cluster::Clusters;
+use crate::build::memory::grow_to;
+use crate::build::report::TaskTime;
+use crate::build::subtree::{SharedChunks, Workspace};
+use crate::build::BuildConfig;
+use crate::kdtree::Node;
+use crate::Error;
+
+/// One worker's state, kept between frames.
+#[derive(Debug)]
+pub(super) struct WorkerState {
+    pub(super) ws: Workspace,
+    pub(super) blocks: Vec<Block>,
+    pub(super) links: Vec<Link>,
+    pub(super) bins: Vec<u32>,
+    /// The tasks it ran, when the build is recorded.
+    pub(super) records: Vec<TaskTime>,
+}
+
+impl WorkerState {
+    pub(super) fn new(ws: Workspace) -> WorkerState {
+        WorkerState {
+            ws,
+            blocks: Vec::new(),
+            links: Vec::new(),
+            bins: Vec::new(),
+            records: Vec::new(),
+        }
+    }
+}
+
+/// Memory of the parallel builder, kept from frame to frame.
+#[derive(Debug, Default)]
+pub(crate) struct ParallelState {
+    pub(super) workers: Vec<Mutex<WorkerState>>,
+    /// The workers' node and leaf-reference chunks.
+    pub(super) chunks: SharedChunks,
+    /// The children offered to other workers this frame.
+    pub(super) offers: Mutex<Offers>,
+    /// The offered references a frame has room for.
+    pub(super) offer_room: usize,
+    pub(super) tasks: Option<TaskPool<Task>>,
+    pub(super) clusters: Clusters,
+    pub(super) bins: Vec<u32>,
+    pub(super) top_nodes: Vec<Node>,
+    pub(super) top_links: Vec<Link>,
+    pub(super) placed: Vec<Placed>,
+    pub(super) region_depth: Vec<usize>,
+    pub(super) pending: Vec<(u32, usize, usize)>,
+    pub(super) shifts: Vec<(usize, usize)>,
+}
+
+impl ParallelState {
+    /// Size the per-worker and per-slot state for `threads` workers and up
+    /// to `regions` regions.
+    pub(super) fn prepare(
+        &mut self,
+        config: &BuildConfig,
+        threads: usize,
+        regions: usize,
+        n: usize,
+        take_every_offer: bool,
+    ) -> Result<(), Error> {
+        if self.workers.len() < threads {
+            let chunks = &self.chunks;
+            self.workers
+                .resize_with(threads, || Mutex::new(WorkerState::new(chunks.workspace())));
+        }
+        // Done after every frame that ends well: nothing to do here unless
+        // the last one failed.
+        self.recycle(config)?;
+        let per_region = 1usize << (spawn_levels(config, n, regions) + 1);
+        let slots = regions * per_region;
+        let offers = self.offers.get_mut();
+        if offers.slots.len() < slots {
+            offers.slots.resize(slots, Offer::default());
+        }
+        let max_tasks = regions + slots;
+        // A schedule profile's pool holds every task a frame can make.
+        let capacity = if take_every_offer {
+            max_tasks
+        } else {
+            config.task_pool_capacity
+        };
+        let capacity_ok = self
+            .tasks
+            .as_ref()
+            .is_some_and(|t| t.capacity() == capacity);
+        if !capacity_ok {
+            self.tasks = Some(TaskPool::with_capacity(capacity)?);
+        }
+        for w in &mut self.workers {
+            let w = w.get_mut();
+            w.blocks.clear();
+            w.links.clear();
+            w.records.clear();
+            // Room for every task and link a frame can make: no growth later.
+            w.blocks.reserve(max_tasks);
+            w.links.reserve(max_tasks);
+        }
+        self.placed.clear();
+        self.placed.reserve(max_tasks);
+        self.pending.reserve(max_tasks);
+        self.shifts.reserve(max_tasks + 1);
+        // The top levels: fewer planes and nodes than regions, a link each.
+        self.clusters.planes.clear();
+        self.clusters.planes.reserve(regions);
+        self.top_nodes.clear();
+        self.top_nodes.reserve(regions);
+        self.top_links.clear();
+        self.top_links.reserve(regions);
+        self.region_depth.clear();
+        self.region_depth.reserve(regions);
+        Ok(())
+    }
+
+    /// Forget a frame, keeping its memory, and grow the memory where the
+    /// frame passed the room kept (see `grow_to`). Called as soon as a
+    /// frame's tree is out, so the frame that needed more pays for the
+    /// growth and the next one, if it needs no more, allocates nothing.
+    pub(super) fn recycle(&mut self, config: &BuildConfig) -> Result<(), Error> {
+        // What the frame made in all, and the most index lists any worker
+        // held at once: any worker may get the largest task.
+        let (mut made, mut stack_peak) = ([0; 2], [0; 2]);
+        for w in &mut self.workers {
+            let ws = &w.get_mut().ws;
+            let [nodes, prims] = ws.made();
+            made = [made[0] + nodes, made[1] + prims];
+            let [lists, events] = ws.stack_peak();
+            stack_peak = [stack_peak[0].max(lists), stack_peak[1].max(events)];
+        }
+        self.chunks.prepare(made, self.workers.len())?;
+        for w in &mut self.workers {
+            w.get_mut()
+                .ws
+                .reset(config.bins, config.sweep_threshold, stack_peak)?;
+        }
+        let offers = self.offers.get_mut();
+        let offered = offers.prims.len() + offers.refused;
+        offers.prims.clear();
+        offers.refused = 0;
+        if let Some(room) = grow_to(self.offer_room, offered) {
+            offers.prims.reserve_exact(room);
+            self.offer_room = room;
+        }
+        Ok(())
+    }
+}
