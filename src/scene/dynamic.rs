@@ -36,7 +36,7 @@ use super::animation::Animation;
 use super::crowd::CrowdWalk;
 use super::instance::Instances;
 use super::{InstancedObject, Material, Scene, SceneParts, DEFAULT_CREASE_DEGREES};
-use crate::build::{build_exact, BuildConfig, Builder};
+use crate::build::{build_exact, build_exact_on, BuildConfig, Builder};
 use crate::geometry::Mesh;
 use crate::kdtree::{Layers, Traceable};
 use crate::runtime::WorkerPool;
@@ -341,10 +341,21 @@ impl DynamicScene {
 
     /// Rebuild the dynamic tree from scratch with `builder` (its memory is
     /// reused from frame to frame). The static tree is built by the first
-    /// call, with the exact builder on `builder`'s threads, and then kept.
+    /// call, with the exact builder on `builder`'s workers, and then kept.
     pub fn rebuild(&mut self, builder: &Builder) -> Result<(), Error> {
         let config = BuildConfig::default().with_threads(builder.config().threads);
-        self.rebuild_with(&config, |mesh, tree| builder.rebuild(mesh, tree))
+        let pool = if self.static_builds == 0 {
+            builder.pool()?
+        } else {
+            None
+        };
+        self.rebuild_with(
+            |mesh| match &pool {
+                Some(pool) => build_exact_on(pool, mesh, &config),
+                None => build_exact(mesh, &config),
+            },
+            |mesh, tree| builder.rebuild(mesh, tree),
+        )
     }
 
     /// [`DynamicScene::rebuild`] with the exact O(N log N) SAH builder for
@@ -352,21 +363,24 @@ impl DynamicScene {
     /// built slower and with fresh memory every frame (for comparing
     /// builders, as `kdray view` does; not allocation-free).
     pub fn rebuild_exact(&mut self, config: &BuildConfig) -> Result<(), Error> {
-        self.rebuild_with(config, |mesh, tree| {
-            *tree = build_exact(mesh, config)?;
-            Ok(())
-        })
+        self.rebuild_with(
+            |mesh| build_exact(mesh, config),
+            |mesh, tree| {
+                *tree = build_exact(mesh, config)?;
+                Ok(())
+            },
+        )
     }
 
-    /// The static tree (the first time, exact SAH with `static_config`),
-    /// the dynamic tree by `dynamic`, and the crowd's top-level tree.
+    /// The static tree (the first time, by `static_build`), the dynamic
+    /// tree by `dynamic`, and the crowd's top-level tree.
     fn rebuild_with(
         &mut self,
-        static_config: &BuildConfig,
+        static_build: impl FnOnce(&Mesh) -> Result<KdTree, Error>,
         dynamic: impl FnOnce(&Mesh, &mut KdTree) -> Result<(), Error>,
     ) -> Result<(), Error> {
         if self.static_builds == 0 {
-            self.static_tree = build_exact(&self.static_mesh, static_config)?;
+            self.static_tree = static_build(&self.static_mesh)?;
             self.static_builds += 1;
         }
         dynamic(&self.dynamic_mesh, &mut self.dynamic_tree)?;

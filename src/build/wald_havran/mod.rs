@@ -98,6 +98,54 @@ pub(super) const MIN_TASK_PRIMS: usize = 2048;
 /// `memory_budget`; [`Error::Runtime`] when the workers cannot be started.
 pub fn build_exact(mesh: &Mesh, config: &BuildConfig) -> Result<KdTree, Error> {
     config.validate()?;
+    let threads = resolve_threads(config.threads);
+    // Workers only for a build that splits its work among them.
+    let pool = if threads > 1 && mesh.len() >= config.serial_threshold.max(1) {
+        Some(WorkerPool::new(threads)?)
+    } else {
+        None
+    };
+    build_exact_in(mesh, config, pool.as_ref())
+}
+
+/// [`build_exact`] on the workers of `pool` (its thread count in place of
+/// `config.threads`), as a [`Builder`](super::Builder) made
+/// [`with_pool`](super::Builder::with_pool) runs: a program that builds
+/// static geometry exactly and traces or rebuilds dynamic geometry starts
+/// its workers once. The tree is the one [`build_exact`] builds, whatever
+/// the thread count.
+///
+/// ```
+/// use kdray::build::{build_exact, build_exact_on, BuildConfig};
+/// use kdray::runtime::WorkerPool;
+/// let pool = WorkerPool::new(2)?;
+/// let mesh = kdray::generate::icosphere(3);
+/// let mut config = BuildConfig::default();
+/// config.serial_threshold = 0;
+/// let tree = build_exact_on(&pool, &mesh, &config)?;
+/// let alone = build_exact(&mesh, &config.with_threads(1))?;
+/// assert_eq!(tree.node_tree().nodes(), alone.node_tree().nodes());
+/// # Ok::<(), kdray::Error>(())
+/// ```
+///
+/// # Errors
+///
+/// As [`build_exact`].
+pub fn build_exact_on(
+    pool: &WorkerPool,
+    mesh: &Mesh,
+    config: &BuildConfig,
+) -> Result<KdTree, Error> {
+    config.validate()?;
+    build_exact_in(mesh, config, Some(pool))
+}
+
+/// [`build_exact`] of a valid `config`, on `pool` when there is one.
+fn build_exact_in(
+    mesh: &Mesh,
+    config: &BuildConfig,
+    pool: Option<&WorkerPool>,
+) -> Result<KdTree, Error> {
     let n = mesh.len();
     if n == 0 {
         return Ok(KdTree::empty());
@@ -111,8 +159,9 @@ pub fn build_exact(mesh: &Mesh, config: &BuildConfig) -> Result<KdTree, Error> {
     }
     let triangles: Vec<[Vec3; 3]> = (0..n).map(|i| mesh.triangle(i)).collect();
     let params = Params::new(config, n);
-    let threads = resolve_threads(config.threads);
-    let parallel = threads > 1 && n >= config.serial_threshold;
+    let pool = pool.filter(|p| p.threads() > 1 && n >= config.serial_threshold);
+    let threads = pool.map_or(1, WorkerPool::threads);
+    let parallel = pool.is_some();
 
     // Events of every triangle's box, per axis.
     let mut scene = Aabb::EMPTY;
@@ -142,14 +191,8 @@ pub fn build_exact(mesh: &Mesh, config: &BuildConfig) -> Result<KdTree, Error> {
         depth: 0,
         dup: 1.0,
     };
-    let (nodes, prim_indices) = if parallel {
-        build_parallel(
-            &params,
-            &triangles,
-            root,
-            threads,
-            config.task_pool_capacity,
-        )?
+    let (nodes, prim_indices) = if let Some(pool) = pool {
+        build_parallel(&params, &triangles, root, pool, config.task_pool_capacity)?
     } else {
         // Sort the events once; every node below keeps them sorted.
         let mut root = root;
@@ -417,10 +460,9 @@ fn build_parallel(
     params: &Params,
     triangles: &[[Vec3; 3]],
     root: NodeWork,
-    threads: usize,
+    pool: &WorkerPool,
     capacity: usize,
 ) -> Result<(Vec<Node>, Vec<u32>), Error> {
-    let pool = WorkerPool::new(threads)?;
     // Sort the three axes' events on the workers.
     let NodeWork {
         cell,
