@@ -55,8 +55,8 @@ pub struct BuildConfig {
     pub cluster_factor: usize,
     /// Entries of the task pool (default 256).
     pub task_pool_capacity: usize,
-    /// Depth, counted inside a region's subtree in splits of its
-    /// primitives (a cut-off of empty space does not count), down to which
+    /// Depth, counted inside a region's subtree (a cut-off of empty space
+    /// on the right of a node does not count), down to which
     /// a worker offers the right child of each split to the task pool
     /// (default 6).
     pub spawn_depth: usize,

@@ -449,24 +449,23 @@ impl<S: Spawn> Subtree<'_, S> {
         };
         let (left_cell, right_cell) = cell.split(split.axis, part.pos);
         // Left child first, right child after it (or on another worker).
-        // A child beside an empty one takes its parent's heap position: a
-        // cut-off of empty space spends no level of the offers, which go
-        // down by splits of the primitives. It is never offered itself (a
-        // left child never is; a right child with the whole list would only
-        // move its parent's work), the empty child makes no nodes below it
-        // and is not offered either, so no two offered children share a
-        // position.
+        // A left child beside an empty right one takes its parent's heap
+        // position: a cut-off of empty space on the right spends no level
+        // of the offers, which go down by splits of the primitives. Left
+        // children are never offered, and the empty right child makes no
+        // nodes and is not offered either, so no two offered children share
+        // a position (and there are no more offers than positions). A right
+        // child with the whole list is offered as before: built here, it
+        // would sit on the lists of this task's path for its whole subtree,
+        // where offered it starts a stack of its own (an animation's worst
+        // frame needed half again the stack room of its others).
         let (left_heap, right_heap) = (
             if part.right == 0 {
                 heap
             } else {
                 heap.saturating_mul(2)
             },
-            if all_right {
-                heap
-            } else {
-                heap.saturating_mul(2).saturating_add(1)
-            },
+            heap.saturating_mul(2).saturating_add(1),
         );
         if all_left {
             self.kept_bins = keep;
@@ -499,10 +498,8 @@ impl<S: Spawn> Subtree<'_, S> {
             heap: right_heap,
             dup: child_dup,
         };
-        // An empty child is a leaf at once, and a child with the whole list
-        // is all that is left of this node's work: neither is offered.
-        let offer = !all_right && part.right > 0;
-        if !(offer && self.spawn.try_spawn(&child, at)) {
+        // An empty child is a leaf at once: it is not offered.
+        if part.right == 0 || !self.spawn.try_spawn(&child, at) {
             if all_right {
                 self.kept_bins = keep;
             }

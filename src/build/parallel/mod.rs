@@ -3,10 +3,10 @@
 //!
 //! Every region of the initial clustering is a task. A worker builds its
 //! task's subtree left-first into its own chunk pools; while the subtree is
-//! shallow (`spawn_depth` splits of its primitives: cut-offs of empty space
-//! do not count) it offers each right child that holds primitives, and not
-//! its parent's whole list, to the task pool, building the child itself
-//! when the pool is full.
+//! shallow (`spawn_depth` levels, where a cut-off of empty space on a
+//! node's right does not count) it offers each right child that holds
+//! primitives to the task pool, building the child itself when the pool is
+//! full.
 //! Each task's nodes form one contiguous *block* in its worker's node pool,
 //! pre-ordered, with *links* where an offered child was taken.
 //!
