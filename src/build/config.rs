@@ -58,7 +58,9 @@ pub struct BuildConfig {
     /// Depth, counted inside a region's subtree (a cut-off of empty space
     /// on the right of a node does not count), down to which
     /// a worker offers the right child of each split to the task pool
-    /// (default 6).
+    /// (default 5: with cut-offs not counted, a sixth level offered as many
+    /// children again for no shorter build on two workers, and held 12 more
+    /// bytes a triangle of copied lists on bunny-1M).
     pub spawn_depth: usize,
     /// Meshes with fewer triangles are built on one worker without
     /// clustering (default 20,000).
@@ -95,7 +97,7 @@ impl BuildConfig {
             cluster_bins_per_thread: 512,
             cluster_factor: 1,
             task_pool_capacity: 256,
-            spawn_depth: 6,
+            spawn_depth: 5,
             serial_threshold: 20_000,
             memory_budget: None,
         }
