@@ -29,6 +29,7 @@ mod wald_havran;
 pub use crate::geometry::CostModel;
 pub use config::{BuildConfig, MAX_BINS};
 pub use report::{BuildReport, Offer, Phase, PhaseKind, TaskTime, BIG_NODE};
+pub(crate) use wald_havran::build_exact_in;
 pub use wald_havran::{build_exact, build_exact_on};
 
 use std::sync::Arc;

@@ -36,7 +36,7 @@ use super::animation::Animation;
 use super::crowd::CrowdWalk;
 use super::instance::Instances;
 use super::{InstancedObject, Material, Scene, SceneParts, DEFAULT_CREASE_DEGREES};
-use crate::build::{build_exact, build_exact_on, BuildConfig, Builder};
+use crate::build::{build_exact, build_exact_in, BuildConfig, Builder};
 use crate::geometry::Mesh;
 use crate::kdtree::{Layers, Traceable};
 use crate::runtime::WorkerPool;
@@ -344,16 +344,9 @@ impl DynamicScene {
     /// call, with the exact builder on `builder`'s workers, and then kept.
     pub fn rebuild(&mut self, builder: &Builder) -> Result<(), Error> {
         let config = BuildConfig::default().with_threads(builder.config().threads);
-        let pool = if self.static_builds == 0 {
-            builder.pool()?
-        } else {
-            None
-        };
+        let pool = builder.pool()?;
         self.rebuild_with(
-            |mesh| match &pool {
-                Some(pool) => build_exact_on(pool, mesh, &config),
-                None => build_exact(mesh, &config),
-            },
+            |mesh| build_exact_in(mesh, &config, pool.as_deref()),
             |mesh, tree| builder.rebuild(mesh, tree),
         )
     }

@@ -58,7 +58,7 @@
 use glam::{Affine3A, Mat3A, Vec3, Vec3A};
 
 use super::crowd::Crowd;
-use crate::build::{build_exact, build_exact_on, Builder};
+use crate::build::{build_exact_in, Builder};
 use crate::geometry::Transform;
 use crate::geometry::{Aabb, Hit, Ray, MAX_TRIANGLES};
 use crate::kdtree::brute_force_intersect_triangles;
@@ -234,14 +234,11 @@ impl Instances {
 
     /// A crowd's copies at `time` as instances of one object: the crowd's
     /// model, its tree built once with the exact SAH builder
-    /// ([`build_exact`], with `builder`'s settings, on its workers). Instance
+    /// ([`build_exact`](crate::build::build_exact), with `builder`'s settings, on its workers). Instance
     /// `i` is copy `i`, and the global triangle numbers are
     /// [`Crowd::flatten_at`]'s.
     pub fn from_crowd(crowd: &Crowd, time: f32, builder: Builder) -> Result<Instances, Error> {
-        let object = match builder.pool()? {
-            Some(pool) => build_exact_on(&pool, crowd.model(), builder.config())?,
-            None => build_exact(crowd.model(), builder.config())?,
-        };
+        let object = build_exact_in(crowd.model(), builder.config(), builder.pool()?.as_deref())?;
         let mut transforms = Vec::with_capacity(crowd.len());
         crowd.transforms_at(time, &mut transforms)?;
         Instances::new(builder, vec![object], &vec![0; crowd.len()], &transforms)

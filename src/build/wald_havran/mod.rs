@@ -136,16 +136,17 @@ pub fn build_exact_on(
     mesh: &Mesh,
     config: &BuildConfig,
 ) -> Result<KdTree, Error> {
-    config.validate()?;
     build_exact_in(mesh, config, Some(pool))
 }
 
-/// [`build_exact`] of a valid `config`, on `pool` when there is one.
-fn build_exact_in(
+/// [`build_exact`] on `pool` when there is one, on the calling thread when
+/// there is none.
+pub(crate) fn build_exact_in(
     mesh: &Mesh,
     config: &BuildConfig,
     pool: Option<&WorkerPool>,
 ) -> Result<KdTree, Error> {
+    config.validate()?;
     let n = mesh.len();
     if n == 0 {
         return Ok(KdTree::empty());
@@ -160,8 +161,7 @@ fn build_exact_in(
     let triangles: Vec<[Vec3; 3]> = (0..n).map(|i| mesh.triangle(i)).collect();
     let params = Params::new(config, n);
     let pool = pool.filter(|p| p.threads() > 1 && n >= config.serial_threshold);
-    let threads = pool.map_or(1, WorkerPool::threads);
-    let parallel = pool.is_some();
+    let workers = pool.map_or(1, WorkerPool::threads);
 
     // Events of every triangle's box, per axis.
     let mut scene = Aabb::EMPTY;
@@ -174,7 +174,6 @@ fn build_exact_in(
         }
     }
     if let Some(budget) = config.memory_budget {
-        let workers = if parallel { threads } else { 1 };
         let estimate = events.iter().map(|e| e.len() * 8 * 4).sum::<usize>() + n * workers;
         if estimate > budget {
             return Err(Error::ResourceLimit {
