@@ -15,6 +15,7 @@ mod binning;
 mod cluster;
 mod config;
 mod direct;
+mod layout;
 mod memory;
 mod parallel;
 mod prims;

@@ -19,6 +19,7 @@ use kdray_runtime::{ChunkPool, ChunkReserve, ChunkStack, Span};
 
 use super::binning::{best_of_bins, bin_prims, Binned, BIN_COUNTERS};
 use super::direct::DirectScratch;
+use super::layout::LinkPoint;
 use super::memory::{grow_to, Charged};
 use super::prims::Input;
 use super::small::SmallScratch;
@@ -247,17 +248,6 @@ pub(super) struct Child<'a> {
     pub heap: u32,
     /// The reference growth of its path (see [`Params::max_duplication`]).
     pub dup: f32,
-}
-
-/// Where a spawned right child hangs in its parent subtree.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub(super) struct LinkPoint {
-    /// Local index of the parent node.
-    pub parent: u32,
-    /// Local node position where the child subtree belongs in pre-order.
-    pub node_at: u32,
-    /// Local leaf-reference position where its references belong.
-    pub prim_at: u32,
 }
 
 /// A subtree that never spawns.

@@ -8,11 +8,11 @@ use std::time::Instant;
 use kdray_runtime::TaskContext;
 use parking_lot::Mutex;
 
-use super::merge::Link;
 use super::{Task, TaskKind};
+use crate::build::layout::{Link, LinkPoint};
 use crate::build::report::{self};
 use crate::build::split::Geom;
-use crate::build::subtree::{Child, LinkPoint, Spawn};
+use crate::build::subtree::{Child, Spawn};
 use crate::build::BuildConfig;
 use crate::geometry::Aabb;
 

@@ -5,10 +5,11 @@
 use kdray_runtime::TaskPool;
 use parking_lot::Mutex;
 
-use super::merge::{Block, Link, Placed};
+use super::merge::{Block, Placed};
 use super::spawn::{spawn_levels, Offer, Offers};
 use super::Task;
 use crate::build::cluster::Clusters;
+use crate::build::layout::{LayoutScratch, Link};
 use crate::build::memory::grow_to;
 use crate::build::report::TaskTime;
 use crate::build::subtree::{SharedChunks, Workspace};
@@ -56,8 +57,7 @@ pub(crate) struct ParallelState {
     pub(super) top_links: Vec<Link>,
     pub(super) placed: Vec<Placed>,
     pub(super) region_depth: Vec<usize>,
-    pub(super) pending: Vec<(u32, usize, usize)>,
-    pub(super) shifts: Vec<(usize, usize)>,
+    pub(super) layout: LayoutScratch,
 }
 
 impl ParallelState {
@@ -110,8 +110,7 @@ impl ParallelState {
         }
         self.placed.clear();
         self.placed.reserve(max_tasks);
-        self.pending.reserve(max_tasks);
-        self.shifts.reserve(max_tasks + 1);
+        self.layout.reserve(max_tasks);
         // The top levels: fewer planes and nodes than regions, a link each.
         self.clusters.planes.clear();
         self.clusters.planes.reserve(regions);

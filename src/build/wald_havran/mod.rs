@@ -39,9 +39,11 @@
 //! a [`WorkerPool`] and subtrees are tasks in its [`TaskPool`]: a worker that
 //! splits a node of at least [`MIN_TASK_PRIMS`] triangles offers the right
 //! child to the pool and goes on with the left, building both when the pool
-//! is full, as the fast builder does. The subtrees are stitched together in
-//! pre-order at the end, so the tree is the same whatever the thread count
-//! and the scheduling.
+//! is full, as the fast builder does. Each task's nodes are a block with a
+//! link where a child went to another task, and the blocks are laid out in
+//! pre-order at the end by the layout the fast builder uses too
+//! (`build::layout`), so the tree is the same whatever the thread count and
+//! the scheduling.
 //!
 //! ```
 //! use kdray::build::{build_exact, BuildConfig};
@@ -64,13 +66,14 @@ mod tests;
 
 use clip::clip_triangle;
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU32, Ordering};
 
 use glam::Vec3;
 use kdray_runtime::{resolve_threads, TaskContext, TaskPool, WorkerPool};
 use parking_lot::Mutex;
 
 use super::config::BuildConfig;
+use super::layout::{lay_out, BlockView, Blocks, LayoutScratch, Link, LinkPoint, LONE_ROOT};
 use super::split::{Params, Split};
 use crate::geometry::{Aabb, Mesh};
 use crate::kdtree::{KdTree, Node, NodeTree, MAX_NODE_FIELD};
@@ -228,14 +231,14 @@ struct NodeWork {
 /// Where a subtree build may hand a node over to another worker.
 trait Offer {
     /// Take `work` as a task and return its id, or give it back.
-    fn offer(&self, work: NodeWork) -> Result<usize, NodeWork>;
+    fn offer(&self, work: NodeWork) -> Result<u32, NodeWork>;
 }
 
 /// Builds everything where it is.
 struct Inline;
 
 impl Offer for Inline {
-    fn offer(&self, work: NodeWork) -> Result<usize, NodeWork> {
+    fn offer(&self, work: NodeWork) -> Result<u32, NodeWork> {
         Err(work)
     }
 }
@@ -253,9 +256,8 @@ struct Worker<'a> {
     fresh: [[Vec<Event>; 3]; 2],
     nodes: Vec<Node>,
     prim_refs: Vec<u32>,
-    /// Right children handed to other tasks: their placeholder node here,
-    /// in increasing order, and the task's id.
-    links: Vec<(u32, usize)>,
+    /// Right children handed to other tasks, where they hang, in pre-order.
+    links: Vec<Link>,
 }
 
 impl<'a> Worker<'a> {
@@ -273,8 +275,8 @@ impl<'a> Worker<'a> {
     }
 
     /// Build the subtree of `work`, left child first; a right child big
-    /// enough is offered to `offer` first, and when taken, a placeholder
-    /// node stands for it here.
+    /// enough is offered to `offer` first, and when taken, a link records
+    /// where its subtree belongs.
     fn build(&mut self, work: NodeWork, offer: &dyn Offer) -> Result<(), Error> {
         let n = work.count;
         // Find the best plane, or decide on a leaf (the fast builder's rules).
@@ -304,8 +306,16 @@ impl<'a> Worker<'a> {
         match right {
             Err(right) => self.build(right, offer),
             Ok(task) => {
-                self.push_node(Node::leaf(0, 0))?;
-                self.links.push((right_index, task));
+                self.links.push(Link {
+                    at: LinkPoint {
+                        parent: me,
+                        node_at: right_index,
+                        prim_at: self.prim_refs.len() as u32,
+                    },
+                    right: true,
+                    rootless: false,
+                    child: task,
+                });
                 Ok(())
             }
         }
@@ -431,20 +441,39 @@ impl<'a> Worker<'a> {
 struct Built {
     nodes: Vec<Node>,
     refs: Vec<u32>,
-    links: Vec<(u32, usize)>,
+    links: Vec<Link>,
+}
+
+/// The blocks of the tasks that ran, by id.
+struct BuiltBlocks<'a>(&'a [Option<Built>]);
+
+impl Blocks for BuiltBlocks<'_> {
+    fn block(
+        &mut self,
+        id: u32,
+    ) -> Option<BlockView<'_, impl Fn(usize) -> Node + '_, impl Fn(usize) -> u32 + '_>> {
+        let b = self.0.get(id as usize)?.as_ref()?;
+        Some(BlockView {
+            node: |i| b.nodes[i],
+            prim: |i| b.refs[i],
+            node_count: b.nodes.len(),
+            prim_count: b.refs.len(),
+            links: &b.links,
+        })
+    }
 }
 
 /// A subtree task: its id and its root.
-type Task = (usize, NodeWork);
+type Task = (u32, NodeWork);
 
 /// Hands right children to the task pool of a parallel build.
 struct PoolOffer<'a, 'c> {
     ctx: &'a TaskContext<'c, Task>,
-    next_id: &'a AtomicUsize,
+    next_id: &'a AtomicU32,
 }
 
 impl Offer for PoolOffer<'_, '_> {
-    fn offer(&self, work: NodeWork) -> Result<usize, NodeWork> {
+    fn offer(&self, work: NodeWork) -> Result<u32, NodeWork> {
         let id = self.next_id.fetch_add(1, Ordering::Relaxed);
         match self.ctx.try_push((id, work)) {
             Ok(()) => Ok(id),
@@ -454,7 +483,7 @@ impl Offer for PoolOffer<'_, '_> {
 }
 
 /// The parallel build: sort the root's axes on the workers, build the
-/// subtrees as tasks (the root's first), then stitch them together.
+/// subtrees as tasks (the root's first), then lay their blocks out.
 fn build_parallel(
     params: &Params,
     triangles: &[[Vec3; 3]],
@@ -489,7 +518,7 @@ fn build_parallel(
     if queue.try_push((0, root)).is_err() {
         unreachable!("a new task pool has room for one task");
     }
-    let next_id = AtomicUsize::new(1);
+    let next_id = AtomicU32::new(1);
     let results: Mutex<Vec<Option<Result<Built, Error>>>> = Mutex::new(Vec::new());
     let workers: Vec<Mutex<Option<Worker<'_>>>> =
         (0..pool.threads()).map(|_| Mutex::new(None)).collect();
@@ -508,6 +537,7 @@ fn build_parallel(
         worker.nodes.clear();
         worker.prim_refs.clear();
         worker.links.clear();
+        let id = id as usize;
         let mut results = results.lock();
         if results.len() <= id {
             results.resize_with(id + 1, || None);
@@ -515,70 +545,30 @@ fn build_parallel(
         results[id] = Some(built);
     });
 
-    // Stitch the subtrees together, in pre-order from the root's task.
+    // Lay the blocks out in pre-order, from the root's task down.
     let mut built: Vec<Option<Built>> = Vec::new();
     for r in results.into_inner() {
         built.push(r.transpose()?);
     }
-    let total_nodes: usize = built
-        .iter()
-        .flatten()
-        .map(|b| b.nodes.len() - b.links.len())
-        .sum();
-    let total_refs: usize = built.iter().flatten().map(|b| b.refs.len()).sum();
-    if total_nodes > MAX_NODE_FIELD as usize || total_refs > u32::MAX as usize {
-        return Err(Error::ResourceLimit {
-            what: "tree nodes",
-            limit: MAX_NODE_FIELD as u64,
-            requested: total_nodes as u64,
-        });
-    }
-    let mut out = Stitch {
-        built: &built,
-        nodes: Vec::with_capacity(total_nodes),
-        refs: Vec::with_capacity(total_refs),
+    let top = BlockView {
+        node: |_| Node::default(),
+        prim: |_| 0,
+        node_count: 0,
+        prim_count: 0,
+        links: &LONE_ROOT,
     };
-    out.emit(0, 0);
-    debug_assert_eq!(out.nodes.len(), total_nodes);
-    Ok((out.nodes, out.refs))
-}
-
-/// The stitching of a parallel build's subtrees into one tree.
-struct Stitch<'a> {
-    built: &'a [Option<Built>],
-    nodes: Vec<Node>,
-    refs: Vec<u32>,
-}
-
-impl Stitch<'_> {
-    /// Append node `index` of task `task` and everything below it, in
-    /// pre-order.
-    fn emit(&mut self, task: usize, index: usize) {
-        let built = self.built[task].as_ref().expect("every linked task ran");
-        let node = built.nodes[index];
-        if node.is_leaf() {
-            if node.prim_count() == 0 {
-                let link = built
-                    .links
-                    .binary_search_by_key(&(index as u32), |&(at, _)| at);
-                if let Ok(link) = link {
-                    // A placeholder: the subtree another task built.
-                    return self.emit(built.links[link].1, 0);
-                }
-            }
-            let start = node.prim_offset() as usize;
-            let count = node.prim_count() as usize;
-            let offset = self.refs.len() as u32;
-            self.refs
-                .extend_from_slice(&built.refs[start..start + count]);
-            self.nodes.push(Node::leaf(offset, count as u32));
-        } else {
-            let me = self.nodes.len();
-            self.nodes.push(node);
-            self.emit(task, index + 1);
-            let right = self.nodes.len() as u32;
-            self.nodes[me] = Node::inner(node.axis(), node.split_pos(), right);
-            self.emit(task, node.right_child() as usize);
-        }
-    }
+    let mut out = NodeTree::default();
+    lay_out(
+        top,
+        built.len(),
+        &mut BuiltBlocks(&built),
+        &mut LayoutScratch::default(),
+        &mut out,
+        |out, nodes, prims| {
+            out.nodes.resize(nodes, Node::default());
+            out.prim_indices.resize(prims, 0);
+            Ok(())
+        },
+    )?;
+    Ok((out.nodes, out.prim_indices))
 }
