@@ -12,10 +12,10 @@
 //! ```
 
 mod binning;
+mod blocks;
 mod cluster;
 mod config;
 mod direct;
-mod layout;
 mod memory;
 mod parallel;
 mod prims;

@@ -18,8 +18,8 @@ use std::sync::Arc;
 use kdray_runtime::{ChunkPool, ChunkReserve, ChunkStack, Span};
 
 use super::binning::{best_of_bins, bin_prims, Binned, BIN_COUNTERS};
+use super::blocks::LinkPoint;
 use super::direct::DirectScratch;
-use super::layout::LinkPoint;
 use super::memory::{grow_to, Charged};
 use super::prims::Input;
 use super::small::SmallScratch;

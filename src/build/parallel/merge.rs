@@ -1,63 +1,14 @@
-//! The fast builder's blocks: each task's output in its worker's pools, the
-//! top levels over the regions as a block of their own, and the merge, which
-//! lays them out with the layout both builders share (`build::layout`).
+//! The fast builder's top levels over the regions, a block of their own,
+//! and the merge, which lays them out with every task's block by the layout
+//! both builders share (`build::blocks`).
 
-use super::state::{ParallelState, WorkerState};
+use super::state::ParallelState;
+use crate::build::blocks::{merge_blocks, BlockView, Link, LinkPoint};
 use crate::build::cluster::Clusters;
-use crate::build::layout::{lay_out, BlockView, Blocks, Link, LinkPoint};
 use crate::build::memory::{reserve_in_tree, MemoryMeter};
 use crate::geometry::Aabb;
 use crate::kdtree::{Node, NodeTree};
 use crate::Error;
-use parking_lot::Mutex;
-
-/// One task's output in its worker's pools.
-#[derive(Clone, Copy, Debug, Default)]
-pub(super) struct Block {
-    pub(super) id: u32,
-    pub(super) node_start: usize,
-    pub(super) node_count: usize,
-    pub(super) prim_start: usize,
-    pub(super) prim_count: usize,
-    pub(super) link_start: usize,
-    pub(super) link_count: usize,
-}
-
-/// Where each task's block is: its worker and its index among the worker's
-/// blocks (`u32::MAX` for an id burnt by a refused offer).
-#[derive(Clone, Copy, Debug)]
-pub(super) struct Placed {
-    pub(super) worker: u32,
-    pub(super) block: u32,
-}
-
-/// The blocks of a frame, in the workers' pools.
-struct WorkerBlocks<'a> {
-    workers: &'a mut [Mutex<WorkerState>],
-    placed: &'a [Placed],
-}
-
-impl Blocks for WorkerBlocks<'_> {
-    fn block(
-        &mut self,
-        id: u32,
-    ) -> Option<BlockView<'_, impl Fn(usize) -> Node + '_, impl Fn(usize) -> u32 + '_>> {
-        let p = self.placed[id as usize];
-        if p.block == u32::MAX {
-            return None;
-        }
-        let w = &*self.workers[p.worker as usize].get_mut();
-        let block = w.blocks[p.block as usize];
-        let ws = &w.ws;
-        Some(BlockView {
-            node: move |i| *ws.nodes.get(block.node_start + i),
-            prim: move |i| *ws.leaf_prims.get(block.prim_start + i),
-            node_count: block.node_count,
-            prim_count: block.prim_count,
-            links: &w.links[block.link_start..block.link_start + block.link_count],
-        })
-    }
-}
 
 /// Pre-order top levels over regions `a..b`: inner nodes at the clustering
 /// planes, each region linked in as a block.
@@ -136,29 +87,11 @@ pub(super) fn merge(
     let ParallelState {
         workers,
         chunks,
-        placed,
         top_nodes,
         top_links,
         layout,
         ..
     } = state;
-    // Find each task's block.
-    placed.clear();
-    placed.resize(
-        task_count,
-        Placed {
-            worker: 0,
-            block: u32::MAX,
-        },
-    );
-    for (w, ws) in workers.iter_mut().enumerate() {
-        for (b, block) in ws.get_mut().blocks.iter().enumerate() {
-            placed[block.id as usize] = Placed {
-                worker: w as u32,
-                block: b as u32,
-            };
-        }
-    }
     let top = BlockView {
         node: |i| top_nodes[i],
         prim: |_| 0,
@@ -166,12 +99,11 @@ pub(super) fn merge(
         prim_count: 0,
         links: top_links,
     };
-    let mut blocks = WorkerBlocks { workers, placed };
     let [node_room, prim_room] = chunks.room();
-    lay_out(
+    merge_blocks(
         top,
         task_count,
-        &mut blocks,
+        workers,
         layout,
         out,
         |out, nodes, prims| {

@@ -13,12 +13,14 @@
 //! The merge lays every block out exactly where a sequential pre-order build
 //! would have put its nodes (a linked subtree is inserted at the point where
 //! its parent's left subtree ends), so the tree is byte for byte the same
-//! whichever worker built what and whether an offer was taken.
+//! whichever worker built what and whether an offer was taken. The task
+//! runner, the blocks and their layout are the core this builder shares with
+//! the exact one (`build::blocks`).
 //!
 //! This file drives a frame; its parts live by job: the data-parallel
 //! passes (`passes`), the memory kept between frames (`state`), the offers
-//! of right children (`spawn`) and the layout of blocks with the merge
-//! (`merge`).
+//! of right children (`spawn`) and the top levels over the regions with the
+//! merge (`merge`).
 
 mod merge;
 mod passes;
@@ -28,7 +30,7 @@ mod state;
 pub(crate) use passes::{parallel_bounds, parallel_triangles};
 pub(crate) use state::ParallelState;
 
-use merge::{merge, top_tree, Block};
+use merge::{merge, top_tree};
 use spawn::{spawn_levels, TaskSpawner};
 use state::WorkerState;
 
@@ -36,8 +38,8 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::Instant;
 
 use kdray_runtime::{TaskContext, WorkerPool};
-use parking_lot::Mutex;
 
+use crate::build::blocks::{run_tasks, Output};
 use crate::build::cluster::{bin_slice, choose_planes};
 use crate::build::memory::{Charged, MemoryMeter};
 use crate::build::prims::{Input, PrimBox};
@@ -160,7 +162,6 @@ pub(crate) fn build_parallel(
     }
     let next_region = AtomicU32::new(0);
     let next_id = AtomicU32::new(regions as u32);
-    let error = Mutex::new(None::<Error>);
     let levels = spawn_levels(config, n, wanted_regions);
     let per_region = 1usize << (levels + 1);
     let heap_limit = 1u32 << (levels + 1);
@@ -170,22 +171,11 @@ pub(crate) fn build_parallel(
     lap(&mut clock, "plan", PhaseKind::Serial);
     // Tasks are timed from the start of their phase.
     let phase_start = clock.as_ref().map(|c| c.phase_start());
-    let run = |ctx: &TaskContext<'_, Task>, task: Task| {
-        if error.lock().is_some() {
-            return;
-        }
+    let run = |ctx: &TaskContext<'_, Task>, worker: &mut WorkerState, task: Task| {
         let task_start = phase_start.map(|_| Instant::now());
-        let mut guard = workers[ctx.worker()].lock();
-        let WorkerState {
-            ws,
-            blocks,
-            links,
-            records,
-            ..
-        } = &mut *guard;
-        let node_start = ws.nodes.len();
-        let prim_start = ws.leaf_prims.len();
-        let link_start = links.len();
+        let start = worker.block_start();
+        let WorkerState { ws, links, .. } = worker;
+        let (node_start, prim_start) = (ws.nodes.len(), ws.leaf_prims.len());
         // The task's cell, geometry and list (in the worker's left stack).
         let (cell, geom, depth, heap, dup, region, span, parent) = match task.kind {
             TaskKind::Region(j) => {
@@ -262,24 +252,12 @@ pub(crate) fn build_parallel(
         // spans it took below this one are still live, so releasing this
         // one would not be last in, first out): the next build starts from
         // a reset workspace.
-        if let Err(e) = sub.build(cell, geom, LEFT, span, depth, heap, dup) {
-            error.lock().get_or_insert(e);
-            return;
-        }
+        sub.build(cell, geom, LEFT, span, depth, heap, dup)?;
         let (visits, big_visits) = (sub.visits, sub.big_visits);
         ws.stacks[LEFT].release(span);
-        let block = Block {
-            id: task.id,
-            node_start,
-            node_count: ws.nodes.len() - node_start,
-            prim_start,
-            prim_count: ws.leaf_prims.len() - prim_start,
-            link_start,
-            link_count: links.len() - link_start,
-        };
-        blocks.push(block);
+        let block = worker.finish_block(task.id, start);
         if let (Some(phase), Some(start)) = (phase_start, task_start) {
-            records.push(TaskTime {
+            worker.records.push(TaskTime {
                 id: task.id,
                 parent,
                 region: region as u32,
@@ -294,26 +272,22 @@ pub(crate) fn build_parallel(
                 offers: offer_log,
             });
         }
+        Ok(())
     };
-    pool.run_tasks(tasks, |ctx, task| match task.kind {
+    run_tasks(pool, tasks, workers, |ctx, worker, task| match task.kind {
         TaskKind::Regions => loop {
             let j = next_region.fetch_add(1, Ordering::Relaxed);
             if j as usize >= regions {
-                break;
+                break Ok(());
             }
-            run(
-                ctx,
-                Task {
-                    id: j,
-                    kind: TaskKind::Region(j),
-                },
-            );
+            let region = Task {
+                id: j,
+                kind: TaskKind::Region(j),
+            };
+            run(ctx, worker, region)?;
         },
-        _ => run(ctx, task),
-    });
-    if let Some(e) = error.into_inner() {
-        return Err(e);
-    }
+        _ => run(ctx, worker, task),
+    })?;
     lap(&mut clock, "subtrees", PhaseKind::Tasks);
     merge(state, next_id.into_inner() as usize, scene, meter, n, out)?;
     lap(&mut clock, "merge", PhaseKind::Serial);

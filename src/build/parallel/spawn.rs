@@ -9,7 +9,7 @@ use kdray_runtime::TaskContext;
 use parking_lot::Mutex;
 
 use super::{Task, TaskKind};
-use crate::build::layout::{Link, LinkPoint};
+use crate::build::blocks::{Link, LinkPoint};
 use crate::build::report::{self};
 use crate::build::split::Geom;
 use crate::build::subtree::{Child, Spawn};

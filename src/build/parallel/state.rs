@@ -5,11 +5,10 @@
 use kdray_runtime::TaskPool;
 use parking_lot::Mutex;
 
-use super::merge::{Block, Placed};
 use super::spawn::{spawn_levels, Offer, Offers};
 use super::Task;
+use crate::build::blocks::{Block, LayoutScratch, Link, Output};
 use crate::build::cluster::Clusters;
-use crate::build::layout::{LayoutScratch, Link};
 use crate::build::memory::grow_to;
 use crate::build::report::TaskTime;
 use crate::build::subtree::{SharedChunks, Workspace};
@@ -40,6 +39,30 @@ impl WorkerState {
     }
 }
 
+impl Output for WorkerState {
+    fn node_count(&self) -> usize {
+        self.ws.nodes.len()
+    }
+    fn prim_count(&self) -> usize {
+        self.ws.leaf_prims.len()
+    }
+    fn node(&self, i: usize) -> Node {
+        *self.ws.nodes.get(i)
+    }
+    fn prim(&self, i: usize) -> u32 {
+        *self.ws.leaf_prims.get(i)
+    }
+    fn links(&self) -> &[Link] {
+        &self.links
+    }
+    fn blocks(&self) -> &[Block] {
+        &self.blocks
+    }
+    fn push_block(&mut self, block: Block) {
+        self.blocks.push(block);
+    }
+}
+
 /// Memory of the parallel builder, kept from frame to frame.
 #[derive(Debug, Default)]
 pub(crate) struct ParallelState {
@@ -55,7 +78,6 @@ pub(crate) struct ParallelState {
     pub(super) bins: Vec<u32>,
     pub(super) top_nodes: Vec<Node>,
     pub(super) top_links: Vec<Link>,
-    pub(super) placed: Vec<Placed>,
     pub(super) region_depth: Vec<usize>,
     pub(super) layout: LayoutScratch,
 }
@@ -108,8 +130,6 @@ impl ParallelState {
             w.blocks.reserve(max_tasks);
             w.links.reserve(max_tasks);
         }
-        self.placed.clear();
-        self.placed.reserve(max_tasks);
         self.layout.reserve(max_tasks);
         // The top levels: fewer planes and nodes than regions, a link each.
         self.clusters.planes.clear();

@@ -72,8 +72,10 @@ use glam::Vec3;
 use kdray_runtime::{resolve_threads, TaskContext, TaskPool, WorkerPool};
 use parking_lot::Mutex;
 
+use super::blocks::{
+    lone_root, merge_blocks, run_tasks, Block, LayoutScratch, Link, LinkPoint, Output,
+};
 use super::config::BuildConfig;
-use super::layout::{lay_out, BlockView, Blocks, LayoutScratch, Link, LinkPoint, LONE_ROOT};
 use super::split::{Params, Split};
 use crate::geometry::{Aabb, Mesh};
 use crate::kdtree::{KdTree, Node, NodeTree, MAX_NODE_FIELD};
@@ -243,8 +245,9 @@ impl Offer for Inline {
     }
 }
 
-/// One worker's state: scratch reused from node to node, and the nodes and
-/// references it has made, in pre-order, indices local to it.
+/// One worker's state: scratch reused from node to node, and its output:
+/// the blocks of the tasks it ran (nodes and references in pre-order,
+/// indices local to the block, links where a child went to another task).
 struct Worker<'a> {
     params: &'a Params,
     triangles: &'a [[Vec3; 3]],
@@ -258,6 +261,10 @@ struct Worker<'a> {
     prim_refs: Vec<u32>,
     /// Right children handed to other tasks, where they hang, in pre-order.
     links: Vec<Link>,
+    blocks: Vec<Block>,
+    /// Where the current task's block starts in `nodes` and `prim_refs`.
+    node_base: usize,
+    prim_base: usize,
 }
 
 impl<'a> Worker<'a> {
@@ -271,7 +278,19 @@ impl<'a> Worker<'a> {
             nodes: Vec::new(),
             prim_refs: Vec::new(),
             links: Vec::new(),
+            blocks: Vec::new(),
+            node_base: 0,
+            prim_base: 0,
         }
+    }
+
+    /// Build task `id`'s subtree, `work`, as a block of its own.
+    fn build_block(&mut self, id: u32, work: NodeWork, offer: &dyn Offer) -> Result<(), Error> {
+        let start = self.block_start();
+        (self.node_base, self.prim_base) = (self.nodes.len(), self.prim_refs.len());
+        self.build(work, offer)?;
+        self.finish_block(id, start);
+        Ok(())
     }
 
     /// Build the subtree of `work`, left child first; a right child big
@@ -301,8 +320,8 @@ impl<'a> Worker<'a> {
             Err(right)
         };
         self.build(left, offer)?;
-        let right_index = self.nodes.len() as u32;
-        self.nodes[me as usize] = Node::inner(axis, pos, right_index);
+        let right_index = (self.nodes.len() - self.node_base) as u32;
+        self.nodes[self.node_base + me as usize] = Node::inner(axis, pos, right_index);
         match right {
             Err(right) => self.build(right, offer),
             Ok(task) => {
@@ -310,7 +329,7 @@ impl<'a> Worker<'a> {
                     at: LinkPoint {
                         parent: me,
                         node_at: right_index,
-                        prim_at: self.prim_refs.len() as u32,
+                        prim_at: (self.prim_refs.len() - self.prim_base) as u32,
                     },
                     right: true,
                     rootless: false,
@@ -401,17 +420,20 @@ impl<'a> Worker<'a> {
 
     /// A leaf of the node's primitives, in index order.
     fn leaf(&mut self, work: &NodeWork) -> Result<(), Error> {
-        let offset = self.prim_refs.len();
+        let start = self.prim_refs.len();
         self.prim_refs.extend(
             work.events[0]
                 .iter()
                 .filter(|e| e.kind() != END)
                 .map(|e| e.prim()),
         );
-        self.prim_refs[offset..].sort_unstable();
-        let count = self.prim_refs.len() - offset;
+        self.prim_refs[start..].sort_unstable();
+        let count = self.prim_refs.len() - start;
+        let offset = start - self.prim_base;
         debug_assert_eq!(count, work.count, "leaf events do not match its count");
-        if self.prim_refs.len() > u32::MAX as usize || count > MAX_NODE_FIELD as usize {
+        if self.prim_refs.len() - self.prim_base > u32::MAX as usize
+            || count > MAX_NODE_FIELD as usize
+        {
             return Err(Error::ResourceLimit {
                 what: "primitive references",
                 limit: u32::MAX as u64,
@@ -422,8 +444,9 @@ impl<'a> Worker<'a> {
         Ok(())
     }
 
+    /// Append `node` to the block; its index in the block.
     fn push_node(&mut self, node: Node) -> Result<u32, Error> {
-        let index = self.nodes.len();
+        let index = self.nodes.len() - self.node_base;
         if index >= MAX_NODE_FIELD as usize {
             return Err(Error::ResourceLimit {
                 what: "tree nodes",
@@ -436,30 +459,27 @@ impl<'a> Worker<'a> {
     }
 }
 
-/// What a subtree task made: its nodes and references, indices local to
-/// it, and where its right children handed to other tasks hang.
-struct Built {
-    nodes: Vec<Node>,
-    refs: Vec<u32>,
-    links: Vec<Link>,
-}
-
-/// The blocks of the tasks that ran, by id.
-struct BuiltBlocks<'a>(&'a [Option<Built>]);
-
-impl Blocks for BuiltBlocks<'_> {
-    fn block(
-        &mut self,
-        id: u32,
-    ) -> Option<BlockView<'_, impl Fn(usize) -> Node + '_, impl Fn(usize) -> u32 + '_>> {
-        let b = self.0.get(id as usize)?.as_ref()?;
-        Some(BlockView {
-            node: |i| b.nodes[i],
-            prim: |i| b.refs[i],
-            node_count: b.nodes.len(),
-            prim_count: b.refs.len(),
-            links: &b.links,
-        })
+impl Output for Worker<'_> {
+    fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+    fn prim_count(&self) -> usize {
+        self.prim_refs.len()
+    }
+    fn node(&self, i: usize) -> Node {
+        self.nodes[i]
+    }
+    fn prim(&self, i: usize) -> u32 {
+        self.prim_refs[i]
+    }
+    fn links(&self) -> &[Link] {
+        &self.links
+    }
+    fn blocks(&self) -> &[Block] {
+        &self.blocks
+    }
+    fn push_block(&mut self, block: Block) {
+        self.blocks.push(block);
     }
 }
 
@@ -519,49 +539,23 @@ fn build_parallel(
         unreachable!("a new task pool has room for one task");
     }
     let next_id = AtomicU32::new(1);
-    let results: Mutex<Vec<Option<Result<Built, Error>>>> = Mutex::new(Vec::new());
-    let workers: Vec<Mutex<Option<Worker<'_>>>> =
-        (0..pool.threads()).map(|_| Mutex::new(None)).collect();
-    pool.run_tasks(&queue, |ctx, (id, work)| {
-        let mut slot = workers[ctx.worker()].lock();
-        let worker = slot.get_or_insert_with(|| Worker::new(params, triangles));
+    let mut workers: Vec<Mutex<Worker<'_>>> = (0..pool.threads())
+        .map(|_| Mutex::new(Worker::new(params, triangles)))
+        .collect();
+    run_tasks(pool, &queue, &workers, |ctx, worker, (id, work)| {
         let offer = PoolOffer {
             ctx,
             next_id: &next_id,
         };
-        let built = worker.build(work, &offer).map(|()| Built {
-            nodes: std::mem::take(&mut worker.nodes),
-            refs: std::mem::take(&mut worker.prim_refs),
-            links: std::mem::take(&mut worker.links),
-        });
-        worker.nodes.clear();
-        worker.prim_refs.clear();
-        worker.links.clear();
-        let id = id as usize;
-        let mut results = results.lock();
-        if results.len() <= id {
-            results.resize_with(id + 1, || None);
-        }
-        results[id] = Some(built);
-    });
+        worker.build_block(id, work, &offer)
+    })?;
 
     // Lay the blocks out in pre-order, from the root's task down.
-    let mut built: Vec<Option<Built>> = Vec::new();
-    for r in results.into_inner() {
-        built.push(r.transpose()?);
-    }
-    let top = BlockView {
-        node: |_| Node::default(),
-        prim: |_| 0,
-        node_count: 0,
-        prim_count: 0,
-        links: &LONE_ROOT,
-    };
     let mut out = NodeTree::default();
-    lay_out(
-        top,
-        built.len(),
-        &mut BuiltBlocks(&built),
+    merge_blocks(
+        lone_root(),
+        next_id.into_inner() as usize,
+        &mut workers,
         &mut LayoutScratch::default(),
         &mut out,
         |out, nodes, prims| {

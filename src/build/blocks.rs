@@ -1,13 +1,21 @@
-//! The layout of a tree built as tasks, shared by the fast and the exact
-//! builder. Each task writes a *block*: its nodes and leaf references in
-//! pre-order, indices local to it, with a *link* wherever a child subtree
-//! went to another task. Laying the blocks out puts every node and
-//! reference where a sequential pre-order build puts it, so the tree is
-//! the same whatever the thread count and the scheduling.
+//! A build made as subtree tasks, the core the fast and the exact builder
+//! share: the task runner, each task's output as a *block* and the layout
+//! of the blocks into one tree.
+//!
+//! A task builds its subtree left-first into its worker's output, appending
+//! its nodes and leaf references in pre-order, indices local to the block,
+//! with a *link* wherever it handed a child subtree to another task. The
+//! layout puts every node and reference where a sequential pre-order build
+//! puts it (a linked subtree goes where its parent's left subtree ends), so
+//! the tree is byte for byte the same whatever the thread count, the
+//! task pool's capacity and the scheduling.
 //!
 //! A task's id is larger than the id of the task that offered it (ids are
 //! handed out as children are offered, while the offering task runs), so
 //! the subtree sizes are found children first in one pass down the ids.
+
+use kdray_runtime::{TaskContext, TaskPool, WorkerPool};
+use parking_lot::Mutex;
 
 use crate::kdtree::{Node, NodeTree, MAX_NODE_FIELD};
 use crate::Error;
@@ -38,16 +46,25 @@ pub(crate) struct Link {
 
 /// The top block over a single task, `0`: no nodes of its own, the task's
 /// subtree is the whole tree.
-pub(crate) const LONE_ROOT: [Link; 1] = [Link {
-    at: LinkPoint {
-        parent: 0,
-        node_at: 0,
-        prim_at: 0,
-    },
-    right: false,
-    rootless: true,
-    child: 0,
-}];
+pub(crate) fn lone_root() -> BlockView<'static, impl Fn(usize) -> Node, impl Fn(usize) -> u32> {
+    const ROOT: [Link; 1] = [Link {
+        at: LinkPoint {
+            parent: 0,
+            node_at: 0,
+            prim_at: 0,
+        },
+        right: false,
+        rootless: true,
+        child: 0,
+    }];
+    BlockView {
+        node: |_| Node::default(),
+        prim: |_| 0,
+        node_count: 0,
+        prim_count: 0,
+        links: &ROOT,
+    }
+}
 
 /// One block as the layout reads it: its nodes and leaf references (by
 /// position in the block) and its links, in pre-order.
@@ -59,14 +76,168 @@ pub(crate) struct BlockView<'a, N, P> {
     pub(crate) links: &'a [Link],
 }
 
-/// The blocks of a build, by task id.
-pub(crate) trait Blocks {
+/// One task's block in its worker's output.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Block {
+    pub(crate) id: u32,
+    pub(crate) node_start: usize,
+    pub(crate) node_count: usize,
+    pub(crate) prim_start: usize,
+    pub(crate) prim_count: usize,
+    pub(crate) link_start: usize,
+    pub(crate) link_count: usize,
+}
+
+/// Where a worker's output is when a task starts: its block begins there.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct BlockStart {
+    nodes: usize,
+    prims: usize,
+    links: usize,
+}
+
+/// A worker's output: the nodes, leaf references and links of the blocks
+/// of the tasks it ran, one block after another, and the blocks.
+pub(crate) trait Output {
+    /// Nodes written so far.
+    fn node_count(&self) -> usize;
+    /// Leaf references written so far.
+    fn prim_count(&self) -> usize;
+    /// Node `i` of the output.
+    fn node(&self, i: usize) -> Node;
+    /// Leaf reference `i` of the output.
+    fn prim(&self, i: usize) -> u32;
+    /// The links of every block.
+    fn links(&self) -> &[Link];
+    /// The blocks, in the order their tasks ran.
+    fn blocks(&self) -> &[Block];
+    /// Record a finished block.
+    fn push_block(&mut self, block: Block);
+
+    /// Where the next block starts.
+    fn block_start(&self) -> BlockStart {
+        BlockStart {
+            nodes: self.node_count(),
+            prims: self.prim_count(),
+            links: self.links().len(),
+        }
+    }
+
+    /// Record task `id`'s block: what was written since `start`.
+    fn finish_block(&mut self, id: u32, start: BlockStart) -> Block {
+        let block = Block {
+            id,
+            node_start: start.nodes,
+            node_count: self.node_count() - start.nodes,
+            prim_start: start.prims,
+            prim_count: self.prim_count() - start.prims,
+            link_start: start.links,
+            link_count: self.links().len() - start.links,
+        };
+        self.push_block(block);
+        block
+    }
+}
+
+/// Run the tasks of `queue` on `pool`, each with its worker's state
+/// (locked for the task); once a task fails, the tasks after it do
+/// nothing, and the first error is the answer.
+pub(crate) fn run_tasks<T: Send, W: Send>(
+    pool: &WorkerPool,
+    queue: &TaskPool<T>,
+    workers: &[Mutex<W>],
+    run: impl Fn(&TaskContext<'_, T>, &mut W, T) -> Result<(), Error> + Sync,
+) -> Result<(), Error> {
+    let error = Mutex::new(None::<Error>);
+    pool.run_tasks(queue, |ctx, task| {
+        if error.lock().is_some() {
+            return;
+        }
+        let mut worker = workers[ctx.worker()].lock();
+        if let Err(e) = run(ctx, &mut worker, task) {
+            error.lock().get_or_insert(e);
+        }
+    });
+    error.into_inner().map_or(Ok(()), Err)
+}
+
+/// Where each task's block is: its worker and its index among the worker's
+/// blocks (`u32::MAX` for an id burnt by a refused offer).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Placed {
+    worker: u32,
+    block: u32,
+}
+
+/// The blocks of a build, by task id: in the workers' outputs.
+struct WorkerBlocks<'a, O> {
+    workers: &'a mut [Mutex<O>],
+    placed: &'a [Placed],
+}
+
+impl<O: Output> WorkerBlocks<'_, O> {
     /// Task `id`'s block, or `None` for an id no task has (an offer that
     /// the full task pool refused burns its id).
     fn block(
         &mut self,
         id: u32,
-    ) -> Option<BlockView<'_, impl Fn(usize) -> Node + '_, impl Fn(usize) -> u32 + '_>>;
+    ) -> Option<BlockView<'_, impl Fn(usize) -> Node + '_, impl Fn(usize) -> u32 + '_>> {
+        let p = self.placed[id as usize];
+        if p.block == u32::MAX {
+            return None;
+        }
+        let w = &*self.workers[p.worker as usize].get_mut();
+        let block = w.blocks()[p.block as usize];
+        Some(BlockView {
+            node: move |i| w.node(block.node_start + i),
+            prim: move |i| w.prim(block.prim_start + i),
+            node_count: block.node_count,
+            prim_count: block.prim_count,
+            links: &w.links()[block.link_start..block.link_start + block.link_count],
+        })
+    }
+}
+
+/// Lay the blocks of `task_count` tasks, in the outputs of `workers`, under
+/// the block `top`, out into `out` in sequential pre-order (see
+/// [`lay_out`]); `placed` is scratch.
+///
+/// # Errors
+///
+/// As [`lay_out`].
+pub(crate) fn merge_blocks<O: Output>(
+    top: BlockView<'_, impl Fn(usize) -> Node, impl Fn(usize) -> u32>,
+    task_count: usize,
+    workers: &mut [Mutex<O>],
+    scratch: &mut LayoutScratch,
+    out: &mut NodeTree,
+    size: impl FnOnce(&mut NodeTree, usize, usize) -> Result<(), Error>,
+) -> Result<(), Error> {
+    // Find each task's block.
+    let mut placed = std::mem::take(&mut scratch.placed);
+    placed.clear();
+    placed.resize(
+        task_count,
+        Placed {
+            worker: 0,
+            block: u32::MAX,
+        },
+    );
+    for (w, output) in workers.iter_mut().enumerate() {
+        for (b, block) in output.get_mut().blocks().iter().enumerate() {
+            placed[block.id as usize] = Placed {
+                worker: w as u32,
+                block: b as u32,
+            };
+        }
+    }
+    let mut blocks = WorkerBlocks {
+        workers,
+        placed: &placed,
+    };
+    let laid = lay_out(top, task_count, &mut blocks, scratch, out, size);
+    scratch.placed = placed;
+    laid
 }
 
 /// Nodes and leaf references of a task's whole subtree.
@@ -80,6 +251,8 @@ pub(crate) struct Size {
 /// that a frame allocates nothing.
 #[derive(Debug, Default)]
 pub(crate) struct LayoutScratch {
+    /// Where each task's block is.
+    placed: Vec<Placed>,
     /// Each task's subtree size.
     sizes: Vec<Size>,
     /// The shifts of one block's links.
@@ -91,6 +264,8 @@ pub(crate) struct LayoutScratch {
 impl LayoutScratch {
     /// Room for a build of up to `tasks` tasks.
     pub(crate) fn reserve(&mut self, tasks: usize) {
+        self.placed.clear();
+        self.placed.reserve(tasks);
         self.sizes.clear();
         self.sizes.reserve(tasks);
         self.pending.reserve(tasks);
@@ -106,10 +281,10 @@ impl LayoutScratch {
 ///
 /// [`Error::ResourceLimit`] when the tree overflows the node or reference
 /// fields; `size`'s errors.
-pub(crate) fn lay_out(
+fn lay_out<O: Output>(
     top: BlockView<'_, impl Fn(usize) -> Node, impl Fn(usize) -> u32>,
     task_count: usize,
-    blocks: &mut impl Blocks,
+    blocks: &mut WorkerBlocks<'_, O>,
     scratch: &mut LayoutScratch,
     out: &mut NodeTree,
     size: impl FnOnce(&mut NodeTree, usize, usize) -> Result<(), Error>,
@@ -118,6 +293,7 @@ pub(crate) fn lay_out(
         sizes,
         shifts,
         pending,
+        ..
     } = scratch;
     // Subtree sizes, children before parents.
     const UNSIZED: Size = Size {
