@@ -97,3 +97,78 @@ fn protocol_subdivision_gives_the_protocol_counts() {
     let (v, f) = (sphere.positions().len() as i64, sphere.len() as i64);
     assert_eq!(v - 3 * f / 2 + f, 2);
 }
+
+#[test]
+fn empty_child_bits_mark_exactly_the_empty_leaves_and_only_speed_up() {
+    use kdray::kdtree::{brute_force_intersect_triangles, NodeTree};
+    let mesh = load_shared("stanford-bunny.obj");
+    let tree = serial().build(&mesh).unwrap();
+    let topo = tree.node_tree();
+    let nodes = topo.nodes();
+    // The builder marks every child that is an empty leaf, and no other.
+    let mut marked = 0;
+    for (i, n) in nodes.iter().enumerate().filter(|(_, n)| !n.is_leaf()) {
+        let children = [nodes[i + 1], nodes[n.right_child() as usize]];
+        assert_eq!(
+            n.empty_children(),
+            children.map(|c| c.is_empty_leaf()),
+            "node {i}"
+        );
+        marked += n.empty_children().iter().filter(|&&e| e).count();
+    }
+    assert!(marked > 1000, "only {marked} empty children marked");
+    let bounds = |i: usize| kdray::Aabb::from_points(&mesh.triangle(i));
+    // A mark on a child that is not an empty leaf is an invalid tree.
+    let mut wrong = nodes.to_vec();
+    let (i, n) = nodes
+        .iter()
+        .enumerate()
+        .find(|(i, n)| !n.is_leaf() && !nodes[i + 1].is_empty_leaf())
+        .unwrap();
+    wrong[i] = n.with_empty_children([true, n.empty_children()[1]]);
+    let wrong = NodeTree::from_parts(
+        wrong,
+        topo.prim_indices().to_vec(),
+        topo.bounds(),
+        mesh.len(),
+    );
+    assert!(wrong.validate_with(mesh.len(), bounds).is_err());
+    // Without the marks the tree is valid and answers the same: they are a
+    // hint that spares traversal the empty leaves, nothing more.
+    let unmarked: Vec<_> = nodes
+        .iter()
+        .map(|n| {
+            if n.is_leaf() {
+                *n
+            } else {
+                n.with_empty_children([false, false])
+            }
+        })
+        .collect();
+    let mut plain = NodeTree::from_parts(
+        unmarked,
+        topo.prim_indices().to_vec(),
+        topo.bounds(),
+        mesh.len(),
+    );
+    plain.validate_with(mesh.len(), bounds).unwrap();
+    let mut rays = standard_rays(&mesh, 64);
+    rays.extend(generate::rays_at(mesh.bounds(), 2_000, 11));
+    for ray in &rays {
+        // One triangle's hit, as the tree's own test gives it.
+        let test = |prim: u32| {
+            brute_force_intersect_triangles(
+                std::iter::once((prim, mesh.triangle(prim as usize))),
+                ray,
+            )
+        };
+        assert_eq!(
+            plain.intersect_with(ray, test),
+            tree.intersect(ray),
+            "{ray:?}"
+        );
+    }
+    // Marking it again gives the builder's nodes back.
+    plain.mark_empty_children();
+    assert_eq!(plain.nodes(), nodes);
+}

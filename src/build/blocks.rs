@@ -17,7 +17,7 @@
 use kdray_runtime::{TaskContext, TaskPool, WorkerPool};
 use parking_lot::Mutex;
 
-use crate::kdtree::{Node, NodeTree, MAX_NODE_FIELD};
+use crate::kdtree::{Node, NodeTree, MAX_NODE_INDEX};
 use crate::Error;
 
 /// Where a child taken by another task hangs in its parent's block.
@@ -326,10 +326,10 @@ fn lay_out<O: Output>(
         total(top.node_count, |s| s.nodes),
         total(top.prim_count, |s| s.prims),
     );
-    if total_nodes > MAX_NODE_FIELD as usize || total_prims > u32::MAX as usize {
+    if total_nodes > MAX_NODE_INDEX as usize || total_prims > u32::MAX as usize {
         return Err(Error::ResourceLimit {
             what: "tree nodes",
-            limit: MAX_NODE_FIELD as u64,
+            limit: MAX_NODE_INDEX as u64,
             requested: total_nodes as u64,
         });
     }

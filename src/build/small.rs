@@ -334,7 +334,9 @@ impl<S: Spawn> Subtree<'_, S> {
         let (left_cell, right_cell) = cell.split(axis, pos);
         self.small_node(left_cell, left_ev, nl, depth + 1, child_dup)?;
         let right_index = self.local_node_count();
-        *self.ws.nodes.get_mut(self.node_base + me) = Node::inner(axis, pos, right_index as u32);
+        // A child of no primitive is an empty leaf.
+        *self.ws.nodes.get_mut(self.node_base + me) =
+            Node::inner(axis, pos, right_index as u32).with_empty_children([nl == 0, nr == 0]);
         self.small_node(right_cell, right_ev, nr, depth + 1, child_dup)?;
         if let Some(span) = children {
             self.ws.events.release(span);

@@ -26,7 +26,7 @@ use super::small::SmallScratch;
 use super::split::{edge_cut, split_prims, Best, Geom, Params};
 use super::sweep::{find_split_sweep, SweepScratch};
 use crate::geometry::Aabb;
-use crate::kdtree::{Node, MAX_NODE_FIELD};
+use crate::kdtree::{Node, MAX_NODE_FIELD, MAX_NODE_INDEX};
 use crate::Error;
 
 /// Stack index of the left lists.
@@ -474,7 +474,8 @@ impl<S: Spawn> Subtree<'_, S> {
         }
         let right = self.local_node_count();
         *self.ws.nodes.get_mut(self.node_base + me) =
-            Node::inner(split.axis, part.pos, right as u32);
+            Node::inner(split.axis, part.pos, right as u32)
+                .with_empty_children([part.left == 0, part.right == 0]);
         let at = LinkPoint {
             parent: me as u32,
             node_at: right as u32,
@@ -515,10 +516,10 @@ impl<S: Spawn> Subtree<'_, S> {
 
     pub(super) fn push_node(&mut self, node: Node) -> Result<usize, Error> {
         let local = self.local_node_count();
-        if local >= MAX_NODE_FIELD as usize {
+        if local >= MAX_NODE_INDEX as usize {
             return Err(Error::ResourceLimit {
                 what: "tree nodes",
-                limit: MAX_NODE_FIELD as u64,
+                limit: MAX_NODE_INDEX as u64,
                 requested: local as u64 + 1,
             });
         }

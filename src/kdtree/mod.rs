@@ -25,7 +25,7 @@ mod traverse;
 mod validate;
 
 pub use brute::BruteForce;
-pub use node::{Node, MAX_NODE_FIELD};
+pub use node::{Node, MAX_NODE_FIELD, MAX_NODE_INDEX};
 pub use stats::TreeStats;
 pub use traceable::{Layers, Traceable};
 pub use traverse::MAX_DEPTH;
@@ -99,6 +99,21 @@ impl NodeTree {
     pub fn leaf_prims(&self, leaf: &Node) -> &[u32] {
         let start = leaf.prim_offset() as usize;
         &self.prim_indices[start..start + leaf.prim_count() as usize]
+    }
+
+    /// Set every inner node's empty-child bits (see [`Node::empty_children`])
+    /// from its children, as a builder does last: a pass over the nodes.
+    pub fn mark_empty_children(&mut self) {
+        let nodes = &mut self.nodes;
+        for i in 0..nodes.len() {
+            let n = nodes[i];
+            if n.is_leaf() {
+                continue;
+            }
+            let empty = |c: usize| nodes.get(c).is_some_and(Node::is_empty_leaf);
+            let bits = [empty(i + 1), empty(n.right_child() as usize)];
+            nodes[i] = n.with_empty_children(bits);
+        }
     }
 
     /// Mutable parts, for tests that corrupt a tree on purpose to see the

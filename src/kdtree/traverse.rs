@@ -206,12 +206,11 @@ impl NodeTree {
                         visit(prim, cull);
                     }
                 } else {
-                    let step = p.step(node, &n, t0, t1);
-                    if let Some(far) = step.far {
-                        stack.push(far);
+                    let mut cur = Entry { node, t0, t1 };
+                    if p.step(&n, &mut cur, &mut stack) {
+                        Entry { node, t0, t1 } = cur;
+                        continue;
                     }
-                    (node, t0, t1) = (step.near.node, step.near.t0, step.near.t1);
-                    continue;
                 }
             }
             let Some(next) = stack.pop() else {
@@ -265,12 +264,11 @@ impl NodeTree {
                     return true;
                 }
             } else {
-                let step = p.step(node, &n, t0, t1);
-                if let Some(far) = step.far {
-                    stack.push(far);
+                let mut cur = Entry { node, t0, t1 };
+                if p.step(&n, &mut cur, &mut stack) {
+                    Entry { node, t0, t1 } = cur;
+                    continue;
                 }
-                (node, t0, t1) = (step.near.node, step.near.t0, step.near.t1);
-                continue;
             }
             let Some(next) = stack.pop() else {
                 return false;
@@ -305,85 +303,74 @@ pub(super) fn narrow_t1(t1: f32, hi: f32) -> f32 {
     }
 }
 
-/// Where to go from an inner node: the child to enter now and the one to
-/// postpone, if any.
-struct Step {
-    near: Entry,
-    far: Option<Entry>,
-}
-
 impl Prepared {
+    /// One step down from inner node `n`, the node of `cur`, whose interval
+    /// in its cell `cur` holds: `cur` becomes the child to enter, its
+    /// interval narrowed at the plane, with the other child postponed on
+    /// `stack` when the ray visits both; false when it enters neither. A
+    /// child that is an empty leaf by the node's bits
+    /// (`Node::empty_children`) is never entered: it holds nothing to test,
+    /// so passing over it changes no answer.
     #[inline(always)]
-    fn step(&self, index: u32, n: &Node, t0: f32, t1: f32) -> Step {
+    fn step(&self, n: &Node, cur: &mut Entry, stack: &mut Stack) -> bool {
         let axis = n.axis();
         let split = n.split_pos();
-        let (left, right) = (index + 1, n.right_child());
+        let (left, right) = (cur.node + 1, n.right_child());
+        let [left_empty, right_empty] = n.empty_children();
         let (o, d) = (self.origin[axis], self.dir[axis]);
-        let whole = |node| Entry { node, t0, t1 };
+        let Entry { t0, t1, .. } = *cur;
         if d == 0.0 {
             // Parallel to the plane: the origin's side, or both when within
-            // the plane's slack of it.
-            return if o < split - self.slack {
-                Step {
-                    near: whole(left),
-                    far: None,
-                }
+            // the plane's slack of it, over the whole interval.
+            let (to_left, to_right) = if o < split - self.slack {
+                (!left_empty, false)
             } else if o > split + self.slack {
-                Step {
-                    near: whole(right),
-                    far: None,
-                }
+                (false, !right_empty)
             } else {
-                Step {
-                    near: whole(left),
-                    far: Some(whole(right)),
-                }
+                (!left_empty, !right_empty)
             };
+            if to_left & to_right {
+                stack.push(Entry {
+                    node: right,
+                    t0,
+                    t1,
+                });
+            }
+            cur.node = if to_left { left } else { right };
+            return to_left | to_right;
         }
         // The line crosses the plane at tp: before it on the near side.
         let tp = (split - o) * self.inv[axis];
-        let (near, far) = if d > 0.0 {
-            (left, right)
+        let ((near, near_empty), (far, far_empty)) = if d > 0.0 {
+            ((left, left_empty), (right, right_empty))
         } else {
-            (right, left)
+            ((right, right_empty), (left, left_empty))
         };
         let tol = self.tol[axis];
         let visit_near = t0 <= tp + tol;
         let visit_far = tp - tol <= t1;
-        match (visit_near, visit_far) {
-            (true, true) => Step {
-                near: Entry {
-                    node: near,
-                    t0,
-                    t1: narrow_t1(t1, tp + tol),
-                },
-                far: Some(Entry {
+        // Neither holds only through a NaN crossing: then both, over the
+        // whole interval (a NaN bound narrows nothing, see `narrow_t0`).
+        let nan = !(visit_near | visit_far);
+        let go_near = (visit_near | nan) & !near_empty;
+        let go_far = (visit_far | nan) & !far_empty;
+        if go_near {
+            if go_far {
+                stack.push(Entry {
                     node: far,
                     t0: narrow_t0(t0, tp - tol),
                     t1,
-                }),
-            },
-            (true, false) => Step {
-                near: Entry {
-                    node: near,
-                    t0,
-                    t1: narrow_t1(t1, tp + tol),
-                },
-                far: None,
-            },
-            (false, true) => Step {
-                near: Entry {
-                    node: far,
-                    t0: narrow_t0(t0, tp - tol),
-                    t1,
-                },
-                far: None,
-            },
-            // Only reachable through NaN: visit both, whole interval.
-            (false, false) => Step {
-                near: whole(near),
-                far: Some(whole(far)),
-            },
+                });
+            }
+            cur.node = near;
+            cur.t1 = narrow_t1(t1, tp + tol);
+            true
+        } else if go_far {
+            cur.node = far;
+            cur.t0 = narrow_t0(t0, tp - tol);
+            true
+        } else {
+            false
         }
     }
 }

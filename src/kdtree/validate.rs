@@ -11,6 +11,8 @@ impl NodeTree {
     /// - the nodes form one tree in pre-order: every node is reached exactly
     ///   once from the root, left children follow their parent, right
     ///   children lie beyond it, no deeper than [`MAX_DEPTH`];
+    /// - a child an inner node marks empty ([`Node::empty_children`](super::Node::empty_children))
+    ///   is an empty leaf;
     /// - every split lies inside its parent's cell;
     /// - every leaf's range lies in the index array, its indices are in range
     ///   and each of its primitives' boxes overlaps the leaf's cell;
@@ -89,6 +91,17 @@ impl NodeTree {
                         index,
                         format!("right child {right} does not lie beyond the left child"),
                     );
+                }
+                // A child marked empty must be an empty leaf: traversal never
+                // enters it.
+                for (child, marked) in [index + 1, right].into_iter().zip(n.empty_children()) {
+                    let empty = self.nodes.get(child).is_some_and(|c| c.is_empty_leaf());
+                    if marked && !empty {
+                        return bad(
+                            index,
+                            format!("child {child} is marked empty but is not an empty leaf"),
+                        );
+                    }
                 }
                 let (lo, hi) = cell.split(axis, pos);
                 stack.push((right, hi, depth + 1));

@@ -78,7 +78,7 @@ use super::blocks::{
 use super::config::BuildConfig;
 use super::split::{Params, Split};
 use crate::geometry::{Aabb, Mesh};
-use crate::kdtree::{KdTree, Node, NodeTree, MAX_NODE_FIELD};
+use crate::kdtree::{KdTree, Node, NodeTree, MAX_NODE_FIELD, MAX_NODE_INDEX};
 use crate::Error;
 use events::{
     classify, find_best_plane, push_events, split_axis_events, Event, PlaneSplit, END, MAX_PRIMS,
@@ -314,6 +314,8 @@ impl<'a> Worker<'a> {
             Err(work) => return self.leaf(&work),
         };
         let me = self.push_node(Node::leaf(0, 0))?;
+        // A child of no primitive is an empty leaf.
+        let empty = [left.count == 0, right.count == 0];
         let right = if right.count >= MIN_TASK_PRIMS {
             offer.offer(right)
         } else {
@@ -321,7 +323,8 @@ impl<'a> Worker<'a> {
         };
         self.build(left, offer)?;
         let right_index = (self.nodes.len() - self.node_base) as u32;
-        self.nodes[self.node_base + me as usize] = Node::inner(axis, pos, right_index);
+        self.nodes[self.node_base + me as usize] =
+            Node::inner(axis, pos, right_index).with_empty_children(empty);
         match right {
             Err(right) => self.build(right, offer),
             Ok(task) => {
@@ -447,10 +450,10 @@ impl<'a> Worker<'a> {
     /// Append `node` to the block; its index in the block.
     fn push_node(&mut self, node: Node) -> Result<u32, Error> {
         let index = self.nodes.len() - self.node_base;
-        if index >= MAX_NODE_FIELD as usize {
+        if index >= MAX_NODE_INDEX as usize {
             return Err(Error::ResourceLimit {
                 what: "tree nodes",
-                limit: MAX_NODE_FIELD as u64,
+                limit: MAX_NODE_INDEX as u64,
                 requested: index as u64 + 1,
             });
         }

@@ -37,7 +37,10 @@ impl BruteSah<'_> {
             .map(|i| (i as u32, mesh.triangle_bounds(i)))
             .collect();
         b.node(mesh.bounds(), prims, 0);
-        NodeTree::from_parts(b.nodes, b.refs, mesh.bounds(), mesh.len())
+        // The builders mark empty children as they split; this one after.
+        let mut tree = NodeTree::from_parts(b.nodes, b.refs, mesh.bounds(), mesh.len());
+        tree.mark_empty_children();
+        tree
     }
 
     fn node(&mut self, cell: Aabb, prims: Vec<(u32, Aabb)>, depth: usize) {

@@ -210,10 +210,11 @@ impl Packet {
     fn step(&self, cur: &mut Entry, m: u32, n: &Node) -> Option<Entry> {
         let (axis, split) = (n.axis(), n.split_pos());
         let (left, right) = (cur.node + 1, n.right_child());
-        let (near, far) = if self.positive[axis] {
-            (left, right)
+        let [left_empty, right_empty] = n.empty_children();
+        let ((near, near_empty), (far, far_empty)) = if self.positive[axis] {
+            ((left, left_empty), (right, right_empty))
         } else {
-            (right, left)
+            ((right, right_empty), (left, left_empty))
         };
         let (org, inv, tol) = (&self.org[axis], &self.inv[axis], &self.tol[axis]);
         // The crossing of each lane, widened by its tolerance; the same
@@ -231,8 +232,10 @@ impl Packet {
         // visited over the whole interval: the narrowing below keeps the
         // interval when the bound is NaN.
         let neither = !(enter_near | enter_far);
-        let near_mask = m & (enter_near | neither);
-        let far_mask = m & (enter_far | neither);
+        // A child that is an empty leaf is entered by no lane (as in the
+        // single-ray step: it holds nothing to test).
+        let near_mask = m & (enter_near | neither) & !(near_empty as u32).wrapping_neg();
+        let far_mask = m & (enter_far | neither) & !(far_empty as u32).wrapping_neg();
         match (near_mask != 0, far_mask != 0) {
             (true, true) => {
                 let mut far_entry = Entry {
