@@ -163,11 +163,25 @@ impl KdTree {
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
         let c = ray.canonical()?;
         let shear = RayShear::new(&c.ray);
-        self.topo.intersect_canonical(&c, |prim| {
-            let [a, b, v] = self.triangles[prim as usize];
-            intersect_triangle(&shear, a, b, v, c.ray.t_min, c.ray.t_max)
-                .map(|h| original_hit(&c, prim, h))
-        })
+        let (p, root) = self.topo.prepare(&c.ray)?;
+        let mut best: Option<Hit> = None;
+        // The canonical parameter beyond which no hit can beat `best`.
+        let mut cull = f32::INFINITY;
+        self.topo.closest_from(&p, root, &mut cull, |prims, cull| {
+            self.prefetch_triangles(prims);
+            for &prim in prims {
+                let [a, b, v] = self.triangles[prim as usize];
+                let Some(h) = intersect_triangle(&shear, a, b, v, c.ray.t_min, c.ray.t_max) else {
+                    continue;
+                };
+                let h = original_hit(&c, prim, h);
+                if best.is_none_or(|b| h.is_before(&b)) {
+                    *cull = c.last_at_most(h.t);
+                    best = Some(h);
+                }
+            }
+        });
+        best
     }
 
     /// True when any triangle is hit in `(ray.t_min, ray.t_max)`.
@@ -177,9 +191,15 @@ impl KdTree {
             return false;
         };
         let shear = RayShear::new(&c.ray);
-        self.topo.occluded_canonical(&c, |prim| {
-            let [a, b, v] = self.triangles[prim as usize];
-            intersect_triangle(&shear, a, b, v, c.ray.t_min, c.ray.t_max).is_some()
+        let Some((p, root)) = self.topo.prepare(&c.ray) else {
+            return false;
+        };
+        self.topo.occluded_from(&p, root, |prims| {
+            self.prefetch_triangles(prims);
+            prims.iter().any(|&prim| {
+                let [a, b, v] = self.triangles[prim as usize];
+                intersect_triangle(&shear, a, b, v, c.ray.t_min, c.ray.t_max).is_some()
+            })
         })
     }
 

@@ -117,7 +117,7 @@ impl NodeTree {
     /// Prepare a canonical ray (`CanonicalRay::ray`) for traversal, with
     /// the root and the ray's interval in it to start from.
     #[inline(always)]
-    fn prepare(&self, ray: &Ray) -> Option<(Prepared, Entry)> {
+    pub(super) fn prepare(&self, ray: &Ray) -> Option<(Prepared, Entry)> {
         if self.prim_count == 0 || !ray.is_traceable() {
             return None;
         }
@@ -171,11 +171,13 @@ impl NodeTree {
         let mut best: Option<Hit> = None;
         // The canonical parameter beyond which no hit can beat `best`.
         let mut cull = f32::INFINITY;
-        self.closest_from(&p, root, &mut cull, |prim, cull| {
-            if let Some(h) = test(prim) {
-                if best.is_none_or(|b| h.is_before(&b)) {
-                    *cull = ray.last_at_most(h.t);
-                    best = Some(h);
+        self.closest_from(&p, root, &mut cull, |prims, cull| {
+            for &prim in prims {
+                if let Some(h) = test(prim) {
+                    if best.is_none_or(|b| h.is_before(&b)) {
+                        *cull = ray.last_at_most(h.t);
+                        best = Some(h);
+                    }
                 }
             }
         });
@@ -184,13 +186,13 @@ impl NodeTree {
 
     /// The closest-hit traversal of the subtree of `from`: visits its cells
     /// front to back, skipping those whose interval starts beyond `cull`,
-    /// and calls `visit(prim, cull)` on each primitive of each leaf, which
-    /// lowers `cull` as it finds hits. Single rays start at the root; a
+    /// and calls `visit(prims, cull)` with the primitives of each leaf,
+    /// which lowers `cull` as it finds hits. Single rays start at the root; a
     /// packet lane left alone starts where it left the packet.
     #[inline(always)]
     pub(super) fn closest_from<F>(&self, p: &Prepared, from: Entry, cull: &mut f32, mut visit: F)
     where
-        F: FnMut(u32, &mut f32),
+        F: FnMut(&[u32], &mut f32),
     {
         let mut stack = Stack::new();
         let Entry {
@@ -202,9 +204,7 @@ impl NodeTree {
             if t0 <= *cull {
                 let n = self.nodes[node as usize];
                 if n.is_leaf() {
-                    for &prim in self.leaf_prims(&n) {
-                        visit(prim, cull);
-                    }
+                    visit(self.leaf_prims(&n), cull);
                 } else {
                     let mut cur = Entry { node, t0, t1 };
                     if p.step(&n, &mut cur, &mut stack) {
@@ -234,22 +234,23 @@ impl NodeTree {
 
     /// [`NodeTree::occluded_with`] for a ray already in canonical form.
     #[inline]
-    pub(crate) fn occluded_canonical<F>(&self, ray: &CanonicalRay, test: F) -> bool
+    pub(crate) fn occluded_canonical<F>(&self, ray: &CanonicalRay, mut test: F) -> bool
     where
         F: FnMut(u32) -> bool,
     {
         let Some((p, root)) = self.prepare(&ray.ray) else {
             return false;
         };
-        self.occluded_from(&p, root, test)
+        self.occluded_from(&p, root, |prims| prims.iter().any(|&prim| test(prim)))
     }
 
     /// The any-hit traversal of the subtree of `from`: true as soon as
-    /// `test(prim)` holds for a primitive of a leaf the ray passes through.
+    /// `test(prims)` holds for the primitives of a leaf the ray passes
+    /// through.
     #[inline(always)]
     pub(super) fn occluded_from<F>(&self, p: &Prepared, from: Entry, mut test: F) -> bool
     where
-        F: FnMut(u32) -> bool,
+        F: FnMut(&[u32]) -> bool,
     {
         let mut stack = Stack::new();
         let Entry {
@@ -260,7 +261,7 @@ impl NodeTree {
         loop {
             let n = self.nodes[node as usize];
             if n.is_leaf() {
-                if self.leaf_prims(&n).iter().any(|&prim| test(prim)) {
+                if test(self.leaf_prims(&n)) {
                     return true;
                 }
             } else {

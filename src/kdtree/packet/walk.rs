@@ -86,7 +86,9 @@ impl KdTree {
                 let Some(n) = p.descend(nodes, &mut cur, m, &mut stack) else {
                     continue;
                 };
-                for &prim in self.topo.leaf_prims(&n) {
+                let prims = self.topo.leaf_prims(&n);
+                self.prefetch_triangles(prims);
+                for &prim in prims {
                     self.closest_in_triangle(p, prim, m, &mut best);
                 }
             }
@@ -134,7 +136,9 @@ impl KdTree {
                 let Some(n) = p.descend(nodes, &mut cur, m, &mut stack) else {
                     continue;
                 };
-                for &prim in self.topo.leaf_prims(&n) {
+                let prims = self.topo.leaf_prims(&n);
+                self.prefetch_triangles(prims);
+                for &prim in prims {
                     occluded |= self.any_in_triangle(p, prim, m & !occluded);
                     if m & !occluded == 0 {
                         break;
@@ -152,6 +156,17 @@ impl KdTree {
         occluded
     }
 
+    /// Asks for a leaf's triangles to be loaded before they are tested:
+    /// they lie where their indices say, scattered over the array, and the
+    /// tests of the first ones hide the loads of the rest. A triangle's 36
+    /// bytes span at most two cache lines, its first and last vertex's.
+    #[inline(always)]
+    pub(crate) fn prefetch_triangles(&self, prims: &[u32]) {
+        for &prim in prims {
+            kdray_runtime::prefetch(&self.triangles[prim as usize]);
+        }
+    }
+
     /// Closest-hit traversal of the subtree of `from` by lane `i` alone:
     /// the single-ray traversal itself (`NodeTree::closest_from`) from
     /// that node and the lane's interval there, keeping the lane's best
@@ -164,11 +179,14 @@ impl KdTree {
         let (prepared, from) = p.lane(i, from, &self.topo.bounds);
         let mut cull = best.cull[i];
         self.topo
-            .closest_from(&prepared, from, &mut cull, |prim, cull| {
-                let [a, b, c] = self.triangles[prim as usize];
-                if let Some(h) = intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max) {
-                    best.keep_closer(p, i, prim, h);
-                    *cull = best.cull[i];
+            .closest_from(&prepared, from, &mut cull, |prims, cull| {
+                self.prefetch_triangles(prims);
+                for &prim in prims {
+                    let [a, b, c] = self.triangles[prim as usize];
+                    if let Some(h) = intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max) {
+                        best.keep_closer(p, i, prim, h);
+                        *cull = best.cull[i];
+                    }
                 }
             });
     }
@@ -180,9 +198,12 @@ impl KdTree {
         let ray = &p.rays[i].ray;
         let shear = p.shear(i);
         let (prepared, from) = p.lane(i, from, &self.topo.bounds);
-        self.topo.occluded_from(&prepared, from, |prim| {
-            let [a, b, c] = self.triangles[prim as usize];
-            intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max).is_some()
+        self.topo.occluded_from(&prepared, from, |prims| {
+            self.prefetch_triangles(prims);
+            prims.iter().any(|&prim| {
+                let [a, b, c] = self.triangles[prim as usize];
+                intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max).is_some()
+            })
         })
     }
 }
