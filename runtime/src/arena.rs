@@ -774,6 +774,60 @@ impl<T: Copy + Default> ChunkPool<T> {
         &self.chunks[index >> self.shift][index & (self.chunk_len() - 1)]
     }
 
+    /// The elements in index order, as one slice a chunk.
+    ///
+    /// ```
+    /// let mut pool = kdray_runtime::ChunkPool::new(2);
+    /// pool.extend_from_slice(&[1u32, 2, 3, 4, 5]);
+    /// let parts: Vec<&[u32]> = pool.slices().collect();
+    /// assert_eq!(parts, [&[1, 2, 3, 4][..], &[5][..]]);
+    /// ```
+    pub fn slices(&self) -> impl Iterator<Item = &[T]> + '_ {
+        let full = self.len >> self.shift;
+        let rest = self.len & (self.chunk_len() - 1);
+        self.chunks[..full]
+            .iter()
+            .map(|c| &c[..])
+            .chain((rest > 0).then(|| &self.chunks[full][..rest]))
+    }
+
+    /// Copies the elements `start..start + out.len()` into `out`, a chunk's
+    /// part at a time.
+    ///
+    /// ```
+    /// let mut pool = kdray_runtime::ChunkPool::new(2);
+    /// pool.extend_from_slice(&[1u32, 2, 3, 4, 5, 6]);
+    /// let mut out = [0; 4];
+    /// pool.copy_range_to(1, &mut out);
+    /// assert_eq!(out, [2, 3, 4, 5]);
+    /// ```
+    ///
+    /// # Panics
+    ///
+    /// If `start + out.len() > len()`.
+    pub fn copy_range_to(&self, start: usize, out: &mut [T])
+    where
+        T: Copy,
+    {
+        assert!(
+            start
+                .checked_add(out.len())
+                .is_some_and(|end| end <= self.len),
+            "ChunkPool::copy_range_to: {start}+{} out of bounds (len {})",
+            out.len(),
+            self.len
+        );
+        let mask = self.chunk_len() - 1;
+        let (mut at, mut out) = (start, out);
+        while !out.is_empty() {
+            let offset = at & mask;
+            let take = (self.chunk_len() - offset).min(out.len());
+            let (head, rest) = out.split_at_mut(take);
+            head.copy_from_slice(&self.chunks[at >> self.shift][offset..offset + take]);
+            (at, out) = (at + take, rest);
+        }
+    }
+
     /// The element at `index`, to write.
     ///
     /// # Panics

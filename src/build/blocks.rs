@@ -46,7 +46,7 @@ pub(crate) struct Link {
 
 /// The top block over a single task, `0`: no nodes of its own, the task's
 /// subtree is the whole tree.
-pub(crate) fn lone_root() -> BlockView<'static, impl Fn(usize) -> Node, impl Fn(usize) -> u32> {
+pub(crate) fn lone_root() -> BlockView<'static, impl NodeSource, impl PrimSource> {
     const ROOT: [Link; 1] = [Link {
         at: LinkPoint {
             parent: 0,
@@ -58,19 +58,28 @@ pub(crate) fn lone_root() -> BlockView<'static, impl Fn(usize) -> Node, impl Fn(
         child: 0,
     }];
     BlockView {
-        node: |_| Node::default(),
-        prim: |_| 0,
+        nodes: |_, _: &mut [Node]| {},
+        prims: |_, _: &mut [u32]| {},
         node_count: 0,
         prim_count: 0,
         links: &ROOT,
     }
 }
 
+/// Copies a block's nodes `start..start + out.len()` into `out`.
+pub(crate) trait NodeSource: Fn(usize, &mut [Node]) {}
+impl<F: Fn(usize, &mut [Node])> NodeSource for F {}
+
+/// Copies a block's leaf references `start..start + out.len()` into `out`.
+pub(crate) trait PrimSource: Fn(usize, &mut [u32]) {}
+impl<F: Fn(usize, &mut [u32])> PrimSource for F {}
+
 /// One block as the layout reads it: its nodes and leaf references (by
-/// position in the block) and its links, in pre-order.
+/// position in the block: `nodes(start, out)` copies nodes `start..` into
+/// `out`, `prims` references alike) and its links, in pre-order.
 pub(crate) struct BlockView<'a, N, P> {
-    pub(crate) node: N,
-    pub(crate) prim: P,
+    pub(crate) nodes: N,
+    pub(crate) prims: P,
     pub(crate) node_count: usize,
     pub(crate) prim_count: usize,
     pub(crate) links: &'a [Link],
@@ -103,10 +112,10 @@ pub(crate) trait Output {
     fn node_count(&self) -> usize;
     /// Leaf references written so far.
     fn prim_count(&self) -> usize;
-    /// Node `i` of the output.
-    fn node(&self, i: usize) -> Node;
-    /// Leaf reference `i` of the output.
-    fn prim(&self, i: usize) -> u32;
+    /// Copies the output's nodes `start..start + out.len()` into `out`.
+    fn copy_nodes(&self, start: usize, out: &mut [Node]);
+    /// Copies the output's leaf references `start..start + out.len()`.
+    fn copy_prims(&self, start: usize, out: &mut [u32]);
     /// The links of every block.
     fn links(&self) -> &[Link];
     /// The blocks, in the order their tasks ran.
@@ -181,7 +190,7 @@ impl<O: Output> WorkerBlocks<'_, O> {
     fn block(
         &mut self,
         id: u32,
-    ) -> Option<BlockView<'_, impl Fn(usize) -> Node + '_, impl Fn(usize) -> u32 + '_>> {
+    ) -> Option<BlockView<'_, impl NodeSource + '_, impl PrimSource + '_>> {
         let p = self.placed[id as usize];
         if p.block == u32::MAX {
             return None;
@@ -189,8 +198,8 @@ impl<O: Output> WorkerBlocks<'_, O> {
         let w = &*self.workers[p.worker as usize].get_mut();
         let block = w.blocks()[p.block as usize];
         Some(BlockView {
-            node: move |i| w.node(block.node_start + i),
-            prim: move |i| w.prim(block.prim_start + i),
+            nodes: move |i, out: &mut [Node]| w.copy_nodes(block.node_start + i, out),
+            prims: move |i, out: &mut [u32]| w.copy_prims(block.prim_start + i, out),
             node_count: block.node_count,
             prim_count: block.prim_count,
             links: &w.links()[block.link_start..block.link_start + block.link_count],
@@ -206,7 +215,7 @@ impl<O: Output> WorkerBlocks<'_, O> {
 ///
 /// As [`lay_out`].
 pub(crate) fn merge_blocks<O: Output>(
-    top: BlockView<'_, impl Fn(usize) -> Node, impl Fn(usize) -> u32>,
+    top: BlockView<'_, impl NodeSource, impl PrimSource>,
     task_count: usize,
     workers: &mut [Mutex<O>],
     scratch: &mut LayoutScratch,
@@ -282,7 +291,7 @@ impl LayoutScratch {
 /// [`Error::ResourceLimit`] when the tree overflows the node or reference
 /// fields; `size`'s errors.
 fn lay_out<O: Output>(
-    top: BlockView<'_, impl Fn(usize) -> Node, impl Fn(usize) -> u32>,
+    top: BlockView<'_, impl NodeSource, impl PrimSource>,
     task_count: usize,
     blocks: &mut WorkerBlocks<'_, O>,
     scratch: &mut LayoutScratch,
@@ -363,13 +372,13 @@ struct Layout<'a> {
 /// reference), each shifted past the linked subtrees inserted before it, and
 /// queue its linked blocks at their own bases.
 fn place_block(
-    block: BlockView<'_, impl Fn(usize) -> Node, impl Fn(usize) -> u32>,
+    block: BlockView<'_, impl NodeSource, impl PrimSource>,
     base: (usize, usize),
     layout: &mut Layout<'_>,
 ) {
     let BlockView {
-        node,
-        prim,
+        nodes,
+        prims,
         node_count,
         prim_count,
         links,
@@ -392,32 +401,35 @@ fn place_block(
     }
     shifts.push((sn, sp));
     let node_shift = |i: usize| shifts[links.partition_point(|l| l.at.node_at as usize <= i)].0;
-    // Own nodes, in order, with their references rewritten.
-    let (mut k, mut shift) = (0usize, 0usize);
-    for i in 0..node_count {
-        while k < links.len() && links[k].at.node_at as usize <= i {
-            k += 1;
-            shift = shifts[k].0;
+    // Own nodes, in runs between the links (run k lies after the subtrees
+    // of links 0..k), copied, then their references rewritten in place.
+    let mut from = 0;
+    for (k, &(shift, prim_shift)) in shifts.iter().enumerate() {
+        let to = links.get(k).map_or(node_count, |l| l.at.node_at as usize);
+        let at = node_base + from + shift;
+        let run = &mut out.nodes[at..at + (to - from)];
+        nodes(from, run);
+        for n in run {
+            if n.is_leaf() {
+                // Shifted by the links before this leaf in pre-order (by
+                // node position, so an empty leaf lands where a sequential
+                // build puts it).
+                let off = n.prim_offset() as usize;
+                n.set_prim_offset((prim_base + off + prim_shift) as u32);
+            } else {
+                let r = n.right_child() as usize;
+                n.set_right_child((node_base + r + node_shift(r)) as u32);
+            }
         }
-        let mut n = node(i);
-        if n.is_leaf() {
-            // Shifted by the links before this leaf in pre-order (by node
-            // position, so an empty leaf lands where a sequential build puts it).
-            let off = n.prim_offset() as usize;
-            n.set_prim_offset((prim_base + off + shifts[k].1) as u32);
-        } else {
-            let r = n.right_child() as usize;
-            n.set_right_child((node_base + r + node_shift(r)) as u32);
-        }
-        out.nodes[node_base + i + shift] = n;
+        from = to;
     }
-    let (mut k, mut shift) = (0usize, 0usize);
-    for i in 0..prim_count {
-        while k < links.len() && links[k].at.prim_at as usize <= i {
-            k += 1;
-            shift = shifts[k].1;
-        }
-        out.prim_indices[prim_base + i + shift] = prim(i);
+    // Own references, in runs between the links alike.
+    let mut from = 0;
+    for (k, &(_, shift)) in shifts.iter().enumerate() {
+        let to = links.get(k).map_or(prim_count, |l| l.at.prim_at as usize);
+        let at = prim_base + from + shift;
+        prims(from, &mut out.prim_indices[at..at + (to - from)]);
+        from = to;
     }
     // Linked blocks: each right where its subtree belongs in pre-order.
     for (k, l) in links.iter().enumerate() {

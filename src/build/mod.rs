@@ -606,10 +606,15 @@ fn build_node_tree(
     }
     meter.charge(ws.nodes.len() * 8 + ws.leaf_prims.len() * 4)?;
     let [node_room, prim_room] = chunks.room();
+    // A chunk at a time, not element by element.
     reserve_in_tree(&mut out.nodes, ws.nodes.len(), node_room);
-    out.nodes.extend(ws.nodes.iter().copied());
+    for chunk in ws.nodes.slices() {
+        out.nodes.extend_from_slice(chunk);
+    }
     reserve_in_tree(&mut out.prim_indices, ws.leaf_prims.len(), prim_room);
-    out.prim_indices.extend(ws.leaf_prims.iter().copied());
+    for chunk in ws.leaf_prims.slices() {
+        out.prim_indices.extend_from_slice(chunk);
+    }
     lap(&mut clock, "copy", report::PhaseKind::Serial);
     memory.recycle(&params)?;
     lap(&mut clock, "recycle", report::PhaseKind::Serial);

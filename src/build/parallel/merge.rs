@@ -93,8 +93,8 @@ pub(super) fn merge(
         ..
     } = state;
     let top = BlockView {
-        node: |i| top_nodes[i],
-        prim: |_| 0,
+        nodes: |i, out: &mut [Node]| out.copy_from_slice(&top_nodes[i..i + out.len()]),
+        prims: |_, _: &mut [u32]| {},
         node_count: top_nodes.len(),
         prim_count: 0,
         links: top_links,

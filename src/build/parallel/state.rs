@@ -46,11 +46,11 @@ impl Output for WorkerState {
     fn prim_count(&self) -> usize {
         self.ws.leaf_prims.len()
     }
-    fn node(&self, i: usize) -> Node {
-        *self.ws.nodes.get(i)
+    fn copy_nodes(&self, start: usize, out: &mut [Node]) {
+        self.ws.nodes.copy_range_to(start, out);
     }
-    fn prim(&self, i: usize) -> u32 {
-        *self.ws.leaf_prims.get(i)
+    fn copy_prims(&self, start: usize, out: &mut [u32]) {
+        self.ws.leaf_prims.copy_range_to(start, out);
     }
     fn links(&self) -> &[Link] {
         &self.links

@@ -469,11 +469,11 @@ impl Output for Worker<'_> {
     fn prim_count(&self) -> usize {
         self.prim_refs.len()
     }
-    fn node(&self, i: usize) -> Node {
-        self.nodes[i]
+    fn copy_nodes(&self, start: usize, out: &mut [Node]) {
+        out.copy_from_slice(&self.nodes[start..start + out.len()]);
     }
-    fn prim(&self, i: usize) -> u32 {
-        self.prim_refs[i]
+    fn copy_prims(&self, start: usize, out: &mut [u32]) {
+        out.copy_from_slice(&self.prim_refs[start..start + out.len()]);
     }
     fn links(&self) -> &[Link] {
         &self.links
