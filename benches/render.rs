@@ -7,6 +7,8 @@
 //!   frames after one warm-up frame;
 //! - the same for tracing alone (camera rays through the tree in 4x4 blocks,
 //!   no shading), which isolates the traversal kernels;
+//! - the triangle tests redone in `f64` in one frame with shadows
+//!   (`exact_redos`), single rays and packets;
 //! - time to image: build + render of one frame with shadows, median of 3.
 //!
 //! Before anything is timed, the packet image is checked against the
@@ -19,6 +21,7 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use kdray::build::{BuildConfig, Builder};
+use kdray::geometry::exact_redos;
 use kdray::kdtree::packet::{packet_kernel, LaneMask, PACKET_LANES};
 use kdray::metrics::{self, ms};
 use kdray::render::{Camera, Frame, RenderSettings, Renderer, Tracing};
@@ -261,6 +264,20 @@ fn bench_mesh(name: &str, mesh: Mesh, pool: &std::sync::Arc<WorkerPool>, opt: &O
             ts,
             tp,
             packed.counts.single_lanes.to_string(),
+        );
+    }
+
+    // The exactness tax: triangle tests redone in f64, one frame each way.
+    for tracing in [Tracing::SingleRays, Tracing::Packets] {
+        renderer.settings_mut().tracing = tracing;
+        let before = exact_redos();
+        let frame = renderer
+            .render(&tree, &scene, &camera)
+            .expect("the frame renders");
+        let redos = exact_redos() - before;
+        println!(
+            "\nf64 redos of the triangle test, one frame with shadows, {tracing:?}: {redos} ({:.0} per million rays)",
+            redos as f64 * 1e6 / frame.counts.rays() as f64
         );
     }
 

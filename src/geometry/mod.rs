@@ -19,8 +19,8 @@ pub use mesh::{Mesh, MAX_TRIANGLES};
 pub use overlap::{straddler_sides, triangle_touches_box};
 pub use ray::{CanonicalRay, Hit, Ray};
 pub use transform::Transform;
+pub use triangle::{exact_redos, intersect_triangle, RayShear, TriangleHit};
 pub(crate) use triangle::{intersect_lane, lane_edges, LaneEdges};
-pub use triangle::{intersect_triangle, RayShear, TriangleHit};
 
 /// `v` as an array of four, the fourth zero: indexed by an axis `& 3`, a
 /// load with no bounds check, where `Vec3`'s index is a three-way branch

@@ -49,6 +49,8 @@
 //! up to traversal's widening, which is what makes a kd-tree and a loop over
 //! all triangles give the same answer.
 
+use std::sync::atomic::{AtomicU64, Ordering};
+
 use glam::Vec3;
 
 use super::Ray;
@@ -354,6 +356,20 @@ fn max(a: f32, b: f32) -> f32 {
 /// The test of the sheared triangle in `f64`: exact signs (products of two
 /// `f32` are exact in `f64`, and the difference is rounded once) and the
 /// distance to about `2^-50` of the depths (see the module docs).
+/// Triangle tests decided in `f64` so far (see [`exact_redos`]).
+static EXACT_REDOS: AtomicU64 = AtomicU64::new(0);
+
+/// How many triangle tests, over every thread since the program started,
+/// the `f32` test could not decide and redid in `f64` (edge functions too
+/// close to zero for their sign to be certain, or a hit too ill-conditioned
+/// for its `f32` distance): the price of exact answers, counted where it is
+/// paid (a relaxed increment on a path that runs about once in ten
+/// thousand tests on the shared meshes). Differences of two readings count
+/// the redos between them.
+pub fn exact_redos() -> u64 {
+    EXACT_REDOS.load(Ordering::Relaxed)
+}
+
 #[cold]
 #[inline(never)]
 fn intersect_exact(
@@ -364,6 +380,7 @@ fn intersect_exact(
     t_min: f32,
     t_max: f32,
 ) -> Option<TriangleHit> {
+    EXACT_REDOS.fetch_add(1, Ordering::Relaxed);
     // The sheared vertices, rounded in f32 exactly as `Edges::new` does.
     let wide = |p: &[f32; 3]| {
         (
@@ -425,6 +442,18 @@ mod tests {
         assert!((h.u - 0.25).abs() < 1e-6 && (h.v - 0.5).abs() < 1e-6);
         let h = hit(Vec3::new(0.25, 0.5, -2.0), Vec3::Z * 2.0, TRI).unwrap();
         assert_eq!(h.t, 1.0);
+    }
+
+    #[test]
+    fn a_ray_through_an_edge_is_decided_in_f64_and_counted() {
+        // On the edge y = 0 one edge function is exactly zero: no sign in
+        // `f32` is certain, so the test redoes it in `f64` (and hits, as
+        // the edge belongs to both triangles sharing it).
+        let before = exact_redos();
+        assert!(hit(Vec3::new(0.5, 0.0, 1.0), Vec3::NEG_Z, TRI).is_some());
+        // Other tests may count theirs meanwhile; this one counted at least
+        // its own.
+        assert!(exact_redos() > before);
     }
 
     #[test]
