@@ -100,8 +100,10 @@ pub(crate) struct Block {
 /// Where a worker's output is when a task starts: its block begins there.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct BlockStart {
-    nodes: usize,
-    prims: usize,
+    /// The block's first node in the output.
+    pub(crate) nodes: usize,
+    /// Its first leaf reference.
+    pub(crate) prims: usize,
     links: usize,
 }
 

@@ -102,7 +102,8 @@ impl NodeTree {
     }
 
     /// Set every inner node's empty-child bits (see [`Node::empty_children`])
-    /// from its children, as a builder does last: a pass over the nodes.
+    /// from its children, in one pass over the nodes: for a tree assembled
+    /// with [`NodeTree::from_parts`] (the builders set them as they split).
     pub fn mark_empty_children(&mut self) {
         let nodes = &mut self.nodes;
         for i in 0..nodes.len() {
@@ -163,25 +164,12 @@ impl KdTree {
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
         let c = ray.canonical()?;
         let shear = RayShear::new(&c.ray);
-        let (p, root) = self.topo.prepare(&c.ray)?;
-        let mut best: Option<Hit> = None;
-        // The canonical parameter beyond which no hit can beat `best`.
-        let mut cull = f32::INFINITY;
-        self.topo.closest_from(&p, root, &mut cull, |prims, cull| {
-            self.prefetch_triangles(prims);
-            for &prim in prims {
-                let [a, b, v] = self.triangles[prim as usize];
-                let Some(h) = intersect_triangle(&shear, a, b, v, c.ray.t_min, c.ray.t_max) else {
-                    continue;
-                };
-                let h = original_hit(&c, prim, h);
-                if best.is_none_or(|b| h.is_before(&b)) {
-                    *cull = c.last_at_most(h.t);
-                    best = Some(h);
-                }
-            }
-        });
-        best
+        let at_leaf = |prims: &[u32]| self.prefetch_triangles(prims);
+        self.topo.intersect_canonical(&c, at_leaf, |prim| {
+            let [a, b, v] = self.triangles[prim as usize];
+            intersect_triangle(&shear, a, b, v, c.ray.t_min, c.ray.t_max)
+                .map(|h| original_hit(&c, prim, h))
+        })
     }
 
     /// True when any triangle is hit in `(ray.t_min, ray.t_max)`.
@@ -191,15 +179,10 @@ impl KdTree {
             return false;
         };
         let shear = RayShear::new(&c.ray);
-        let Some((p, root)) = self.topo.prepare(&c.ray) else {
-            return false;
-        };
-        self.topo.occluded_from(&p, root, |prims| {
-            self.prefetch_triangles(prims);
-            prims.iter().any(|&prim| {
-                let [a, b, v] = self.triangles[prim as usize];
-                intersect_triangle(&shear, a, b, v, c.ray.t_min, c.ray.t_max).is_some()
-            })
+        let at_leaf = |prims: &[u32]| self.prefetch_triangles(prims);
+        self.topo.occluded_canonical(&c, at_leaf, |prim| {
+            let [a, b, v] = self.triangles[prim as usize];
+            intersect_triangle(&shear, a, b, v, c.ray.t_min, c.ray.t_max).is_some()
         })
     }
 

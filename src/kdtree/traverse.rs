@@ -117,7 +117,7 @@ impl NodeTree {
     /// Prepare a canonical ray (`CanonicalRay::ray`) for traversal, with
     /// the root and the ray's interval in it to start from.
     #[inline(always)]
-    pub(super) fn prepare(&self, ray: &Ray) -> Option<(Prepared, Entry)> {
+    fn prepare(&self, ray: &Ray) -> Option<(Prepared, Entry)> {
         if self.prim_count == 0 || !ray.is_traceable() {
             return None;
         }
@@ -157,14 +157,22 @@ impl NodeTree {
     where
         F: FnMut(u32) -> Option<Hit>,
     {
-        self.intersect_canonical(&ray.canonical()?, test)
+        self.intersect_canonical(&ray.canonical()?, |_| {}, test)
     }
 
     /// [`NodeTree::intersect_with`] for a ray already in canonical form;
-    /// `test` answers in the original ray's units.
-    #[inline]
-    pub(crate) fn intersect_canonical<F>(&self, ray: &CanonicalRay, mut test: F) -> Option<Hit>
+    /// `test` answers in the original ray's units, and `at_leaf(prims)` is
+    /// called with each leaf's primitives before they are tested (a mesh
+    /// tree prefetches their triangles there).
+    #[inline(always)]
+    pub(crate) fn intersect_canonical<L, F>(
+        &self,
+        ray: &CanonicalRay,
+        mut at_leaf: L,
+        mut test: F,
+    ) -> Option<Hit>
     where
+        L: FnMut(&[u32]),
         F: FnMut(u32) -> Option<Hit>,
     {
         let (p, root) = self.prepare(&ray.ray)?;
@@ -172,6 +180,7 @@ impl NodeTree {
         // The canonical parameter beyond which no hit can beat `best`.
         let mut cull = f32::INFINITY;
         self.closest_from(&p, root, &mut cull, |prims, cull| {
+            at_leaf(prims);
             for &prim in prims {
                 if let Some(h) = test(prim) {
                     if best.is_none_or(|b| h.is_before(&b)) {
@@ -195,28 +204,20 @@ impl NodeTree {
         F: FnMut(&[u32], &mut f32),
     {
         let mut stack = Stack::new();
-        let Entry {
-            mut node,
-            mut t0,
-            mut t1,
-        } = from;
+        let mut cur = from;
         loop {
-            if t0 <= *cull {
-                let n = self.nodes[node as usize];
+            if cur.t0 <= *cull {
+                let n = self.nodes[cur.node as usize];
                 if n.is_leaf() {
                     visit(self.leaf_prims(&n), cull);
-                } else {
-                    let mut cur = Entry { node, t0, t1 };
-                    if p.step(&n, &mut cur, &mut stack) {
-                        Entry { node, t0, t1 } = cur;
-                        continue;
-                    }
+                } else if p.step(&n, &mut cur, &mut stack) {
+                    continue;
                 }
             }
             let Some(next) = stack.pop() else {
                 return;
             };
-            Entry { node, t0, t1 } = next;
+            cur = next;
         }
     }
 
@@ -229,19 +230,29 @@ impl NodeTree {
         F: FnMut(u32) -> bool,
     {
         ray.canonical()
-            .is_some_and(|c| self.occluded_canonical(&c, test))
+            .is_some_and(|c| self.occluded_canonical(&c, |_| {}, test))
     }
 
-    /// [`NodeTree::occluded_with`] for a ray already in canonical form.
-    #[inline]
-    pub(crate) fn occluded_canonical<F>(&self, ray: &CanonicalRay, mut test: F) -> bool
+    /// [`NodeTree::occluded_with`] for a ray already in canonical form,
+    /// with `at_leaf` as in [`NodeTree::intersect_canonical`].
+    #[inline(always)]
+    pub(crate) fn occluded_canonical<L, F>(
+        &self,
+        ray: &CanonicalRay,
+        mut at_leaf: L,
+        mut test: F,
+    ) -> bool
     where
+        L: FnMut(&[u32]),
         F: FnMut(u32) -> bool,
     {
         let Some((p, root)) = self.prepare(&ray.ray) else {
             return false;
         };
-        self.occluded_from(&p, root, |prims| prims.iter().any(|&prim| test(prim)))
+        self.occluded_from(&p, root, |prims| {
+            at_leaf(prims);
+            prims.iter().any(|&prim| test(prim))
+        })
     }
 
     /// The any-hit traversal of the subtree of `from`: true as soon as
@@ -253,28 +264,20 @@ impl NodeTree {
         F: FnMut(&[u32]) -> bool,
     {
         let mut stack = Stack::new();
-        let Entry {
-            mut node,
-            mut t0,
-            mut t1,
-        } = from;
+        let mut cur = from;
         loop {
-            let n = self.nodes[node as usize];
+            let n = self.nodes[cur.node as usize];
             if n.is_leaf() {
                 if test(self.leaf_prims(&n)) {
                     return true;
                 }
-            } else {
-                let mut cur = Entry { node, t0, t1 };
-                if p.step(&n, &mut cur, &mut stack) {
-                    Entry { node, t0, t1 } = cur;
-                    continue;
-                }
+            } else if p.step(&n, &mut cur, &mut stack) {
+                continue;
             }
             let Some(next) = stack.pop() else {
                 return false;
             };
-            Entry { node, t0, t1 } = next;
+            cur = next;
         }
     }
 }

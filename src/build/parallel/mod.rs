@@ -175,7 +175,6 @@ pub(crate) fn build_parallel(
         let task_start = phase_start.map(|_| Instant::now());
         let start = worker.block_start();
         let WorkerState { ws, links, .. } = worker;
-        let (node_start, prim_start) = (ws.nodes.len(), ws.leaf_prims.len());
         // The task's cell, geometry and list (in the worker's left stack).
         let (cell, geom, depth, heap, dup, region, span, parent) = match task.kind {
             TaskKind::Region(j) => {
@@ -241,8 +240,8 @@ pub(crate) fn build_parallel(
                 task_id: task.id,
                 log: task_start.map(|t| (&mut offer_log, t)),
             },
-            node_base: node_start,
-            prim_base: prim_start,
+            node_base: start.nodes,
+            prim_base: start.prims,
             memory: Charged::resume(meter, ws_bytes),
             visits: 0,
             big_visits: 0,

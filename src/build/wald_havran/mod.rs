@@ -287,7 +287,7 @@ impl<'a> Worker<'a> {
     /// Build task `id`'s subtree, `work`, as a block of its own.
     fn build_block(&mut self, id: u32, work: NodeWork, offer: &dyn Offer) -> Result<(), Error> {
         let start = self.block_start();
-        (self.node_base, self.prim_base) = (self.nodes.len(), self.prim_refs.len());
+        (self.node_base, self.prim_base) = (start.nodes, start.prims);
         self.build(work, offer)?;
         self.finish_block(id, start);
         Ok(())

@@ -255,8 +255,9 @@ impl Packet {
         let neither = !(enter_near | enter_far);
         // A child that is an empty leaf is entered by no lane (as in the
         // single-ray step: it holds nothing to test).
-        let near_mask = m & (enter_near | neither) & !(near_empty as u32).wrapping_neg();
-        let far_mask = m & (enter_far | neither) & !(far_empty as u32).wrapping_neg();
+        let lanes = |enter: u32, empty: bool| if empty { 0 } else { m & (enter | neither) };
+        let near_mask = lanes(enter_near, near_empty);
+        let far_mask = lanes(enter_far, far_empty);
         match (near_mask != 0, far_mask != 0) {
             (true, true) => {
                 let mut far_entry = Entry {
