@@ -49,9 +49,12 @@ pub struct BuildConfig {
     /// costs no area) into millions of references. `f32::INFINITY` turns the
     /// bound off.
     pub max_duplication: f32,
-    /// Bins per thread for the initial clustering (default 512).
+    /// Bins per thread on each axis for the initial clustering (default
+    /// 512).
     pub cluster_bins_per_thread: usize,
-    /// Clustering makes `threads * cluster_factor` regions (default 1).
+    /// Clustering makes `threads * cluster_factor` regions (default 1),
+    /// slabs along one axis cut where the SAH over the clustering's bins is
+    /// least.
     pub cluster_factor: usize,
     /// Entries of the task pool (default 256).
     pub task_pool_capacity: usize,

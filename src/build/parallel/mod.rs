@@ -40,7 +40,7 @@ use std::time::Instant;
 use kdray_runtime::{TaskContext, WorkerPool};
 
 use crate::build::blocks::{run_tasks, Output};
-use crate::build::cluster::{bin_slice, choose_planes};
+use crate::build::cluster::{bin_slice, choose_planes, counters};
 use crate::build::memory::{Charged, MemoryMeter};
 use crate::build::prims::{Input, PrimBox};
 use crate::build::report::{lap, Clock, PhaseKind, TaskTime};
@@ -102,23 +102,22 @@ pub(crate) fn build_parallel(
     let params = Params::new(config, n);
     let wanted_regions = threads * config.cluster_factor;
     let bins = (config.cluster_bins_per_thread * threads).max(2);
-    let axis = scene.longest_axis();
 
-    // Cluster: per-worker min-max bins along the longest axis, summed.
+    // Cluster: per-worker min-max bins on every axis, summed.
     state.prepare(config, threads, wanted_regions, n, plan.take_every_offer)?;
     for w in &mut state.workers {
         let b = &mut w.get_mut().bins;
         b.clear();
-        b.resize(2 * bins, 0);
+        b.resize(counters(bins), 0);
     }
     lap(&mut clock, "prepare", PhaseKind::Serial);
     let workers = &state.workers;
     pool.for_each_slice(n, |w, range| {
-        bin_slice(boxes, range, &scene, axis, &mut workers[w].lock().bins)
+        bin_slice(boxes, range, &scene, &mut workers[w].lock().bins)
     });
     lap(&mut clock, "cluster", PhaseKind::DataParallel);
     state.bins.clear();
-    state.bins.resize(2 * bins, 0);
+    state.bins.resize(counters(bins), 0);
     for w in &state.workers[..threads] {
         for (s, &c) in state.bins.iter_mut().zip(w.lock().bins.iter()) {
             *s += c;
@@ -127,11 +126,12 @@ pub(crate) fn build_parallel(
     choose_planes(
         &state.bins,
         &scene,
-        axis,
         wanted_regions,
+        &mut state.bin_sums,
         &mut state.clusters,
     );
     let regions = state.clusters.regions();
+    let axis = state.clusters.axis;
     let held: usize = workers.iter().map(|w| w.lock().ws.capacity_bytes()).sum();
     meter.charge(held)?;
 
@@ -290,7 +290,7 @@ pub(crate) fn build_parallel(
     lap(&mut clock, "subtrees", PhaseKind::Tasks);
     merge(state, next_id.into_inner() as usize, scene, meter, n, out)?;
     lap(&mut clock, "merge", PhaseKind::Serial);
-    state.recycle(config)?;
+    state.recycle(config, n)?;
     lap(&mut clock, "recycle", PhaseKind::Serial);
     if let Some(c) = clock {
         let r = &mut c.report;

@@ -76,6 +76,8 @@ pub(crate) struct ParallelState {
     pub(super) tasks: Option<TaskPool<Task>>,
     pub(super) clusters: Clusters,
     pub(super) bins: Vec<u32>,
+    /// The summed bins' running sums, for the clustering's choice.
+    pub(super) bin_sums: Vec<u64>,
     pub(super) top_nodes: Vec<Node>,
     pub(super) top_links: Vec<Link>,
     pub(super) region_depth: Vec<usize>,
@@ -100,7 +102,7 @@ impl ParallelState {
         }
         // Done after every frame that ends well: nothing to do here unless
         // the last one failed.
-        self.recycle(config)?;
+        self.recycle(config, n)?;
         let per_region = 1usize << (spawn_levels(config, n, regions) + 1);
         let slots = regions * per_region;
         let offers = self.offers.get_mut();
@@ -143,11 +145,12 @@ impl ParallelState {
         Ok(())
     }
 
-    /// Forget a frame, keeping its memory, and grow the memory where the
-    /// frame passed the room kept (see `grow_to`). Called as soon as a
-    /// frame's tree is out, so the frame that needed more pays for the
-    /// growth and the next one, if it needs no more, allocates nothing.
-    pub(super) fn recycle(&mut self, config: &BuildConfig) -> Result<(), Error> {
+    /// Forget a frame of `n` primitives, keeping its memory, and grow the
+    /// memory where the frame passed the room kept (see `grow_to`). Called
+    /// as soon as a frame's tree is out, so the frame that needed more pays
+    /// for the growth and the next one, if it needs no more, allocates
+    /// nothing.
+    pub(super) fn recycle(&mut self, config: &BuildConfig, n: usize) -> Result<(), Error> {
         // What the frame made in all, and the most index lists any worker
         // held at once: any worker may get the largest task.
         let (mut made, mut stack_peak) = ([0; 2], [0; 2]);
@@ -158,6 +161,13 @@ impl ParallelState {
             let [lists, events] = ws.stack_peak();
             stack_peak = [stack_peak[0].max(lists), stack_peak[1].max(events)];
         }
+        // Room for index lists of at least twice the input on each stack
+        // (a peak of 4/3 of it, and the half again of `grow_to`): the lists
+        // on a region's path reach two to three times the region (bunny-1M
+        // at 2 threads 2.0x, the exploding bunny 3.0x in the frames where
+        // the clustering plane goes along another axis), and the largest
+        // region changes as the input moves.
+        stack_peak[0] = stack_peak[0].max(n.saturating_add(n / 3));
         self.chunks.prepare(made, self.workers.len())?;
         for w in &mut self.workers {
             w.get_mut()
