@@ -439,23 +439,31 @@ impl<S: Spawn> Subtree<'_, S> {
         };
         let (left_cell, right_cell) = cell.split(split.axis, part.pos);
         // Left child first, right child after it (or on another worker).
-        // A left child beside an empty right one takes its parent's heap
-        // position: a cut-off of empty space on the right spends no level
-        // of the offers, which go down by splits of the primitives. Left
-        // children are never offered, and the empty right child makes no
-        // nodes and is not offered either, so no two offered children share
-        // a position (and there are no more offers than positions). A right
-        // child with the whole list is offered as before: built here, it
-        // would sit on the lists of this task's path for its whole subtree,
-        // where offered it starts a stack of its own (an animation's worst
-        // frame needed half again the stack room of its others).
+        // A child beside an empty one takes its parent's heap position: a
+        // cut-off of empty space spends no level of the offers, which go
+        // down by splits of the primitives. Left children are never
+        // offered, and neither is a child beside an empty one (an empty
+        // child is a leaf at once; a right child with the whole list is
+        // built here, on its parent's list, where an offer would copy the
+        // whole list and end this task). Its children are offered as its
+        // parent's would have been. So no two offered children share a
+        // position. Cut-offs on the left spent a level each before, and
+        // the whole lists were offered: a few cut-offs in a row left a
+        // quarter of bunny-1M in a subtree that could offer nothing (one
+        // worker built it alone for 63 ms while the other idled for 23),
+        // and the offered lists held 4.1M references where they now hold
+        // 2.7M.
         let (left_heap, right_heap) = (
             if part.right == 0 {
                 heap
             } else {
                 heap.saturating_mul(2)
             },
-            heap.saturating_mul(2).saturating_add(1),
+            if part.left == 0 {
+                heap
+            } else {
+                heap.saturating_mul(2).saturating_add(1)
+            },
         );
         if all_left {
             self.kept_bins = keep;
@@ -490,7 +498,7 @@ impl<S: Spawn> Subtree<'_, S> {
             dup: child_dup,
         };
         // An empty child is a leaf at once: it is not offered.
-        if part.right == 0 || !self.spawn.try_spawn(&child, at) {
+        if part.right == 0 || part.left == 0 || !self.spawn.try_spawn(&child, at) {
             if all_right {
                 self.kept_bins = keep;
             }
