@@ -86,9 +86,11 @@ pub(super) fn bin_slice(
         glam::Vec3A::ZERO,
     );
     let top = glam::Vec3A::splat((bins - 1) as f32);
+    // Clamped into `0..=bins - 1` first, so the one-instruction truncation
+    // is the cast's.
     let bin = |x: glam::Vec3A| {
         let b = ((x - lo_edge) * scale).clamp(glam::Vec3A::ZERO, top);
-        [b.x as usize, b.y as usize, b.z as usize]
+        kdray_runtime::truncate4(b.extend(0.0).to_array()).map(|i| i as usize)
     };
     let rows: &mut [u32] = &mut counts[..6 * bins];
     for b in &boxes.as_slice()[range] {
