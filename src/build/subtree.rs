@@ -440,19 +440,14 @@ impl<S: Spawn> Subtree<'_, S> {
         let (left_cell, right_cell) = cell.split(split.axis, part.pos);
         // Left child first, right child after it (or on another worker).
         // A child beside an empty one takes its parent's heap position: a
-        // cut-off of empty space spends no level of the offers, which go
-        // down by splits of the primitives. Left children are never
-        // offered, and neither is a child beside an empty one (an empty
-        // child is a leaf at once; a right child with the whole list is
-        // built here, on its parent's list, where an offer would copy the
-        // whole list and end this task). Its children are offered as its
-        // parent's would have been. So no two offered children share a
-        // position. Cut-offs on the left spent a level each before, and
-        // the whole lists were offered: a few cut-offs in a row left a
-        // quarter of bunny-1M in a subtree that could offer nothing (one
-        // worker built it alone for 63 ms while the other idled for 23),
-        // and the offered lists held 4.1M references where they now hold
-        // 2.7M.
+        // cut-off of empty space, on either side, spends no level of the
+        // offers, which go down by splits of the primitives (a few cut-offs
+        // in a row otherwise leave a large subtree that can offer nothing).
+        // Left children are never offered, and neither is a child beside an
+        // empty one: an empty child is a leaf at once, and a right child
+        // with the whole list is built here, on its parent's list, where an
+        // offer would copy the whole list and end this task. So no two
+        // offered children share a position.
         let (left_heap, right_heap) = (
             if part.right == 0 {
                 heap
@@ -484,21 +479,24 @@ impl<S: Spawn> Subtree<'_, S> {
         *self.ws.nodes.get_mut(self.node_base + me) =
             Node::inner(split.axis, part.pos, right as u32)
                 .with_empty_children([part.left == 0, part.right == 0]);
-        let at = LinkPoint {
-            parent: me as u32,
-            node_at: right as u32,
-            prim_at: (self.ws.leaf_prims.len() - self.prim_base) as u32,
+        let beside_empty = part.left == 0 || part.right == 0;
+        let offered = !beside_empty && {
+            let at = LinkPoint {
+                parent: me as u32,
+                node_at: right as u32,
+                prim_at: (self.ws.leaf_prims.len() - self.prim_base) as u32,
+            };
+            let child = Child {
+                cell: right_cell,
+                geom: part.right_geom,
+                prims: self.ws.stacks[right_stack].get(right_span),
+                depth: depth + 1,
+                heap: right_heap,
+                dup: child_dup,
+            };
+            self.spawn.try_spawn(&child, at)
         };
-        let child = Child {
-            cell: right_cell,
-            geom: part.right_geom,
-            prims: self.ws.stacks[right_stack].get(right_span),
-            depth: depth + 1,
-            heap: right_heap,
-            dup: child_dup,
-        };
-        // An empty child is a leaf at once: it is not offered.
-        if part.right == 0 || part.left == 0 || !self.spawn.try_spawn(&child, at) {
+        if !offered {
             if all_right {
                 self.kept_bins = keep;
             }
