@@ -353,35 +353,47 @@ impl<T: Copy + Default> ChunkStack<T> {
     ///
     /// If the spans overlap; otherwise as [`get`](Self::get).
     pub fn read_write(&mut self, read: Span, write: Span) -> (&[T], &mut [T]) {
-        if write.is_empty() {
-            return (self.get(read), &mut []);
+        let (read, write) = self.two_mut(read, write);
+        (read, write)
+    }
+
+    /// The elements of two spans, both to write, at once (a splitting pass
+    /// that writes one child's list over its parent's and the other's
+    /// above it).
+    ///
+    /// # Panics
+    ///
+    /// If the spans overlap; otherwise as [`get`](Self::get).
+    pub fn two_mut(&mut self, a: Span, b: Span) -> (&mut [T], &mut [T]) {
+        if a.is_empty() {
+            return (&mut [], self.get_mut(b));
         }
-        if read.is_empty() {
-            return (&[], self.get_mut(write));
+        if b.is_empty() {
+            return (self.get_mut(a), &mut []);
         }
-        self.debug_check_live(read);
-        self.debug_check_live(write);
-        let (r, w) = (read.range(), write.range());
-        let (rc, wc) = (read.chunk as usize, write.chunk as usize);
-        if rc == wc {
+        self.debug_check_live(a);
+        self.debug_check_live(b);
+        let (ra, rb) = (a.range(), b.range());
+        let (ca, cb) = (a.chunk as usize, b.chunk as usize);
+        if ca == cb {
             assert!(
-                r.end <= w.start || w.end <= r.start,
-                "ChunkStack::read_write: the spans overlap ({read:?} and {write:?})"
+                ra.end <= rb.start || rb.end <= ra.start,
+                "ChunkStack::two_mut: the spans overlap ({a:?} and {b:?})"
             );
-            let data = &mut self.chunks[rc].data;
-            if r.end <= w.start {
-                let (low, high) = data.split_at_mut(w.start);
-                (&low[r], &mut high[..w.len()])
+            let data = &mut self.chunks[ca].data;
+            if ra.end <= rb.start {
+                let (low, high) = data.split_at_mut(rb.start);
+                (&mut low[ra], &mut high[..rb.len()])
             } else {
-                let (low, high) = data.split_at_mut(r.start);
-                (&high[..r.len()], &mut low[w])
+                let (low, high) = data.split_at_mut(ra.start);
+                (&mut high[..ra.len()], &mut low[rb])
             }
-        } else if rc < wc {
-            let (low, high) = self.chunks.split_at_mut(wc);
-            (&low[rc].data[r], &mut high[0].data[w])
+        } else if ca < cb {
+            let (low, high) = self.chunks.split_at_mut(cb);
+            (&mut low[ca].data[ra], &mut high[0].data[rb])
         } else {
-            let (low, high) = self.chunks.split_at_mut(rc);
-            (&high[0].data[r], &mut low[wc].data[w])
+            let (low, high) = self.chunks.split_at_mut(ca);
+            (&mut high[0].data[ra], &mut low[cb].data[rb])
         }
     }
 
@@ -935,6 +947,38 @@ mod tests {
         stack.release(a);
         assert_eq!(stack.used(), 0);
         assert_eq!(stack.peak_used(), 11);
+    }
+
+    #[test]
+    fn two_spans_are_written_at_once_in_either_order() {
+        // Spans in one chunk, and in two (the second does not fit the first).
+        for chunk_len in [16, 6] {
+            let mut stack = ChunkStack::<u32>::new(chunk_len);
+            let (a, b) = (stack.alloc(5), stack.alloc(4));
+            for (first, second) in [(a, b), (b, a)] {
+                let (x, y) = stack.two_mut(first, second);
+                x.fill(first.len() as u32);
+                y.fill(10 + second.len() as u32);
+                assert_eq!(stack.get(first), vec![first.len() as u32; first.len()]);
+                assert_eq!(
+                    stack.get(second),
+                    vec![10 + second.len() as u32; second.len()]
+                );
+            }
+            let part = a.sub(1, 3);
+            let (x, y) = stack.two_mut(part, b);
+            assert_eq!((x.len(), y.len()), (3, 4));
+            stack.release(b);
+            stack.release(a);
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "overlap")]
+    fn two_spans_that_overlap_are_refused() {
+        let mut stack = ChunkStack::<u32>::new(16);
+        let a = stack.alloc(8);
+        let _ = stack.two_mut(a.sub(0, 4), a.sub(3, 4));
     }
 
     #[test]

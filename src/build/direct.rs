@@ -522,7 +522,7 @@ mod tests {
     use super::*;
     use crate::build::memory::MemoryMeter;
     use crate::build::prims::{Input, PrimBoxes};
-    use crate::build::subtree::{NoSpawn, Workspace, LEFT};
+    use crate::build::subtree::{NoSpawn, Workspace};
     use crate::build::BuildConfig;
     use glam::Vec3;
 
@@ -546,8 +546,8 @@ mod tests {
         let mut ws = Workspace::default();
         ws.reset(config.bins, sweep_threshold, [tris.len(), 6 * tris.len()])
             .unwrap();
-        let span = ws.stacks[LEFT].alloc(tris.len());
-        for (i, p) in ws.stacks[LEFT].get_mut(span).iter_mut().enumerate() {
+        let span = ws.lists.alloc(tris.len());
+        for (i, p) in ws.lists.get_mut(span).iter_mut().enumerate() {
             *p = i as u32;
         }
         let meter = MemoryMeter::new(None);
@@ -566,7 +566,7 @@ mod tests {
             big_visits: 0,
             kept_bins: None,
         };
-        sub.build_small(cell, LEFT, span, 0, 1.0).unwrap();
+        sub.build_small(cell, span, 0, 1.0).unwrap();
         (
             ws.nodes.iter().copied().collect(),
             ws.leaf_prims.iter().copied().collect(),

@@ -47,7 +47,7 @@ use memory::{reserve_in_tree, Charged, MemoryMeter};
 use prims::{Input, PrimBoxes};
 use report::{lap, Clock};
 use split::{Geom, Params};
-use subtree::{NoSpawn, SharedChunks, Subtree, Workspace, LEFT};
+use subtree::{NoSpawn, SharedChunks, Subtree, Workspace};
 
 /// The fast builder of the paper. It keeps its working memory between
 /// builds, so [`Builder::rebuild`] of a mesh of the same size allocates
@@ -562,15 +562,15 @@ fn build_node_tree(
     let SerialMemory { chunks, ws } = &mut *memory;
     let ws_bytes = ws.capacity_bytes();
     // Every primitive but those with an empty box, which no node refers to.
-    let mut root = ws.stacks[LEFT].alloc(n);
+    let mut root = ws.lists.alloc(n);
     let mut live = 0;
     for (i, b) in input.boxes.as_slice().iter().enumerate() {
         if !b.is_empty() {
-            ws.stacks[LEFT].get_mut(root)[live] = i as u32;
+            ws.lists.get_mut(root)[live] = i as u32;
             live += 1;
         }
     }
-    ws.stacks[LEFT].shrink(&mut root, live);
+    ws.lists.shrink(&mut root, live);
     let mut sub = Subtree {
         params: &params,
         input,
@@ -584,9 +584,9 @@ fn build_node_tree(
         kept_bins: None,
     };
     let task_start = clock.as_ref().map(|c| c.phase_start());
-    sub.build(scene, Geom::new(scene), LEFT, root, 0, 1, 1.0)?;
+    sub.build(scene, Geom::new(scene), root, 0, 1, 1.0)?;
     let (visits, big_visits) = (sub.visits, sub.big_visits);
-    ws.stacks[LEFT].release(root);
+    ws.lists.release(root);
     if let (Some(c), Some(start)) = (&mut clock, task_start) {
         c.report.tasks.push(report::TaskTime {
             id: 0,

@@ -136,7 +136,6 @@ impl<S: Spawn> Subtree<'_, S> {
     pub(super) fn build_small(
         &mut self,
         cell: Aabb,
-        stack: usize,
         span: Span,
         depth: usize,
         dup: f32,
@@ -145,21 +144,21 @@ impl<S: Spawn> Subtree<'_, S> {
         let boxes = self.input.boxes.as_slice();
         let cell_box = PrimBox::from(cell);
         if n <= self.params.direct_max {
-            let Workspace { stacks, direct, .. } = &mut *self.ws;
+            let Workspace { lists, direct, .. } = &mut *self.ws;
             let mut root = direct.root();
-            for &p in stacks[stack].get(span) {
+            for &p in lists.get(span) {
                 root.push(p, boxes[p as usize].clip(&cell_box));
             }
             return self.direct_root(cell, n, depth, dup);
         }
         let Workspace {
-            stacks,
+            lists,
             events,
             small,
             ..
         } = &mut *self.ws;
         small.ids.clear();
-        small.ids.extend_from_slice(stacks[stack].get(span));
+        small.ids.extend_from_slice(lists.get(span));
         // The events of every axis, clipped to the cell, each list sorted.
         let mut ev_span = events.alloc(6 * n);
         let buf = events.get_mut(ev_span);

@@ -552,17 +552,19 @@ pub(super) fn edge_cut(split: &Split, geom: &Geom, n: usize) -> Option<Partition
     })
 }
 
-/// The splitting pass: classify `prims` against `split` within `cell`,
-/// writing left indices to `left_out` and right ones to `right_out` (each at
-/// least `prims.len()` long), and compute both children's geometry boxes.
-/// Then move the plane to the SAH-better end of any empty gap between them.
+/// The splitting pass: classify the primitives of `list` against `split`
+/// within `cell`, writing the left ones over `list` from its start (in
+/// order: an index is read before any write reaches it) and the right ones
+/// to `right_out` (at least `list.len()` long), and compute both children's
+/// geometry boxes. Then move the plane to the SAH-better end of any empty
+/// gap between them. The left child's list is `list[..left]`; the parent's
+/// list is gone once some primitive goes right.
 pub(super) fn split_prims(
     params: &Params,
     input: Input<'_>,
-    prims: &[u32],
+    list: &mut [u32],
     cell: &Aabb,
     split: Split,
-    left_out: &mut [u32],
     right_out: &mut [u32],
 ) -> Partition {
     // One pass for each axis: the box's coordinate on it is then one lane
@@ -572,7 +574,7 @@ pub(super) fn split_prims(
         1 => split_on::<1>,
         _ => split_on::<2>,
     };
-    pass(params, input, prims, cell, split, left_out, right_out)
+    pass(params, input, list, cell, split, right_out)
 }
 
 /// Lane `A` of `v`.
@@ -589,10 +591,9 @@ pub(super) fn lane<const A: usize>(v: Vec3A) -> f32 {
 fn split_on<const A: usize>(
     params: &Params,
     input: Input<'_>,
-    prims: &[u32],
+    list: &mut [u32],
     cell: &Aabb,
     split: Split,
-    left_out: &mut [u32],
     right_out: &mut [u32],
 ) -> Partition {
     let (axis, pos) = (A, split.pos);
@@ -609,8 +610,9 @@ fn split_on<const A: usize>(
     let (mut left_top, mut right_top) = (Vec3A::INFINITY, Vec3A::INFINITY);
     let mut culled = false;
     // Write both lists and grow both geometry boxes in one pass.
-    for (i, &p) in prims.iter().enumerate() {
-        if let Some(&q) = prims.get(i + PREFETCH_AHEAD) {
+    for i in 0..list.len() {
+        let p = list[i];
+        if let Some(&q) = list.get(i + PREFETCH_AHEAD) {
             prefetch(&boxes[q as usize]);
         }
         let b = boxes[p as usize].clip(&cell_box);
@@ -626,7 +628,8 @@ fn split_on<const A: usize>(
             }
         }
         if goes_left {
-            left_out[nl] = p;
+            // `nl <= i`: over an index already read.
+            list[nl] = p;
             nl += 1;
             let c = b.clip(&left_box);
             left_geom = left_geom.union(&c);

@@ -2,12 +2,14 @@
 //!
 //! Nodes go to a grow-only chunk pool in depth-first pre-order, so a left
 //! child always follows its parent; a parent's right-child index is written
-//! once its left subtree is done. Index lists live in two LIFO chunk stacks
-//! (left lists and right lists): a node's children are allocated on top of
-//! the stacks, the left subtree is built and released, then the right one,
-//! so every release is the most recent allocation. A child that gets its
-//! parent's whole list (an empty-space cut-off) is built on the parent's
-//! list itself.
+//! once its left subtree is done. Index lists live in one LIFO chunk stack:
+//! the splitting pass writes a node's left list over its own (the parent's
+//! list is not read again) and its right list on top of the stack; the
+//! left subtree is built, then the right one, and the right list is
+//! released, so every release is the most recent allocation and a path
+//! down the tree holds its root's list and the right lists of its nodes,
+//! not every list on it. A child that gets its parent's whole list (an
+//! empty-space cut-off) is built on the parent's list itself.
 //!
 //! The memory is kept from frame to frame and sized between frames (see
 //! [`Workspace::reset`] and [`SharedChunks`]), so a rebuild of a moving
@@ -29,12 +31,7 @@ use crate::geometry::Aabb;
 use crate::kdtree::{Node, MAX_NODE_FIELD, MAX_NODE_INDEX};
 use crate::Error;
 
-/// Stack index of the left lists.
-pub(super) const LEFT: usize = 0;
-/// Stack index of the right lists.
-pub(super) const RIGHT: usize = 1;
-
-/// Elements per chunk of the index-list stacks (a larger list gets a chunk
+/// Elements per chunk of the index-list stack (a larger list gets a chunk
 /// of its own size).
 const STACK_CHUNK: usize = 1 << 16;
 
@@ -50,8 +47,8 @@ const POOL_CHUNK_LOG2: u32 = 12;
 /// One worker's memory for subtree builds, kept from frame to frame.
 #[derive(Debug)]
 pub(super) struct Workspace {
-    /// Left and right index-list stacks.
-    pub stacks: [ChunkStack<u32>; 2],
+    /// The index lists.
+    pub lists: ChunkStack<u32>,
     /// Finished nodes, in pre-order per subtree.
     pub nodes: ChunkPool<Node>,
     /// Leaf primitive references, in the order of their leaves.
@@ -66,7 +63,7 @@ pub(super) struct Workspace {
     pub small: SmallScratch,
     /// The direct builder's slabs (see `direct.rs`).
     pub direct: DirectScratch,
-    /// The live elements each index-list stack, and the event stack, is kept
+    /// The live elements the index-list stack, and the event stack, is kept
     /// room for (in its first chunk).
     stack_room: [usize; 2],
 }
@@ -84,15 +81,10 @@ impl Workspace {
         [self.nodes.len(), self.leaf_prims.len()]
     }
 
-    /// The most elements either index-list stack, and the event stack, has
+    /// The most elements the index-list stack, and the event stack, has
     /// held at once, over every frame so far.
     pub(super) fn stack_peak(&self) -> [usize; 2] {
-        [
-            self.stacks[LEFT]
-                .peak_used()
-                .max(self.stacks[RIGHT].peak_used()),
-            self.events.peak_used(),
-        ]
+        [self.lists.peak_used(), self.events.peak_used()]
     }
 
     /// Forget the last frame's contents, keeping the memory, and make room
@@ -100,11 +92,9 @@ impl Workspace {
     /// index lists and events of `stack_peak` elements live at once in one
     /// chunk of each stack, with headroom when that passes the room (see
     /// [`grow_to`]). `stack_peak` is the high-water mark of every stack of
-    /// every workspace of a build: any worker may get the largest task, and
-    /// either stack the longest path of lists (left turns keep lists on the
-    /// left stack, right turns on the right; which path is longest changes
-    /// as the input moves). Nodes and leaf references go back to the
-    /// workspace's [`SharedChunks`].
+    /// every workspace of a build: any worker may get the largest task (and
+    /// which path of lists is longest changes as the input moves). Nodes
+    /// and leaf references go back to the workspace's [`SharedChunks`].
     pub(super) fn reset(
         &mut self,
         bins: usize,
@@ -112,13 +102,11 @@ impl Workspace {
         stack_peak: [usize; 2],
     ) -> Result<(), Error> {
         let room = grow_to(self.stack_room[0], stack_peak[0]);
-        for s in &mut self.stacks {
-            s.reset();
-            if let Some(room) = room {
-                s.try_reserve(room)?;
-            }
+        self.lists.reset();
+        if let Some(room) = room {
+            self.lists.try_reserve(room)?;
+            self.stack_room[0] = room;
         }
-        self.stack_room[0] = room.unwrap_or(self.stack_room[0]);
         let room = grow_to(self.stack_room[1], stack_peak[1]);
         self.events.reset();
         if let Some(room) = room {
@@ -138,10 +126,7 @@ impl Workspace {
 
     /// Heap bytes held (the pools: the chunks they hold now).
     pub(super) fn capacity_bytes(&self) -> usize {
-        self.stacks
-            .iter()
-            .map(|s| s.capacity_bytes())
-            .sum::<usize>()
+        self.lists.capacity_bytes()
             + self.nodes.capacity_bytes()
             + self.leaf_prims.capacity_bytes()
             + self.counts.capacity() * 4
@@ -183,7 +168,7 @@ impl SharedChunks {
     /// A workspace whose pools take their chunks from this set.
     pub(super) fn workspace(&self) -> Workspace {
         Workspace {
-            stacks: [ChunkStack::new(STACK_CHUNK), ChunkStack::new(STACK_CHUNK)],
+            lists: ChunkStack::new(STACK_CHUNK),
             nodes: ChunkPool::with_reserve(self.nodes.clone()),
             leaf_prims: ChunkPool::with_reserve(self.leaf_prims.clone()),
             counts: Vec::new(),
@@ -294,17 +279,16 @@ pub(super) struct Subtree<'a, S: Spawn> {
 const MEMORY_CHECK_NODES: usize = 4096;
 
 impl<S: Spawn> Subtree<'_, S> {
-    /// Build the subtree of `cell` over the list `span` of stack `stack`;
-    /// `geom` is the tight box of the list's boxes clipped to the cell;
-    /// `depth` counts from the root of the whole tree, `heap` is the node's
-    /// heap position in this subtree (1 at its root, see [`Spawn`]), `dup` the reference
-    /// growth of the path down to it (see [`Params::max_duplication`]).
-    #[allow(clippy::too_many_arguments)]
+    /// Build the subtree of `cell` over the list `span` of the index-list
+    /// stack, which the build may overwrite; `geom` is the tight box of the
+    /// list's boxes clipped to the cell; `depth` counts from the root of the
+    /// whole tree, `heap` is the node's heap position in this subtree (1 at
+    /// its root, see [`Spawn`]), `dup` the reference growth of the path down
+    /// to it (see [`Params::max_duplication`]).
     pub(super) fn build(
         &mut self,
         cell: Aabb,
         geom: Geom,
-        stack: usize,
         span: Span,
         depth: usize,
         heap: u32,
@@ -325,7 +309,7 @@ impl<S: Spawn> Subtree<'_, S> {
             && depth < self.params.max_depth
             && !self.spawn.may_spawn(heap)
         {
-            return self.build_small(cell, stack, span, depth, dup);
+            return self.build_small(cell, span, depth, dup);
         }
         // Find the best split, or decide on a leaf.
         let mut binned = None;
@@ -333,12 +317,12 @@ impl<S: Spawn> Subtree<'_, S> {
             Best::NONE
         } else {
             let Workspace {
-                stacks,
+                lists,
                 counts,
                 sweep,
                 ..
             } = &mut *self.ws;
-            let prims = stacks[stack].get(span);
+            let prims = lists.get(span);
             if n <= self.params.sweep_threshold {
                 find_split_sweep(self.params, self.input.boxes, prims, &cell, sweep)
             } else {
@@ -358,84 +342,73 @@ impl<S: Spawn> Subtree<'_, S> {
             }
         };
         let Some(split) = split.choose(self.params, n) else {
-            return self.leaf(stack, span);
+            return self.leaf(span);
         };
-        // The splitting pass: children's lists on top of both stacks; none
-        // for a cut at an edge of the geometry, whose child gets this list.
+        // The splitting pass: the left list over this one, the right list on
+        // top of the stack; none for a cut at an edge of the geometry, whose
+        // child gets this list.
         let edge = edge_cut(&split, &geom, n);
         // The child of a cut at an edge is binned already.
         let keep = if edge.is_some() { binned } else { None };
-        let (part, lists) = match edge {
+        // Where the left list is written: over this list, unless the split
+        // might take the path's reference growth past its bound (children
+        // of at most twice the references cannot when `2 dup` is within it),
+        // which makes a leaf of this list: then over a copy of it.
+        let copied = edge.is_none() && dup * 2.0 > self.params.max_duplication;
+        let list = if copied {
+            let copy = self.ws.lists.alloc(n);
+            let (from, to) = self.ws.lists.read_write(span, copy);
+            to.copy_from_slice(from);
+            copy
+        } else {
+            span
+        };
+        let (part, rspan) = match edge {
             Some(part) => (part, None),
             None => {
-                let mut lspan = self.ws.stacks[LEFT].alloc(n);
-                let mut rspan = self.ws.stacks[RIGHT].alloc(n);
-                let part = {
-                    let [left_stack, right_stack] = &mut self.ws.stacks;
-                    let (prims, left_out, right_out) = if stack == LEFT {
-                        let (prims, left_out) = left_stack.read_write(span, lspan);
-                        (prims, left_out, right_stack.get_mut(rspan))
-                    } else {
-                        let (prims, right_out) = right_stack.read_write(span, rspan);
-                        (prims, left_stack.get_mut(lspan), right_out)
-                    };
-                    split_prims(
-                        self.params,
-                        self.input,
-                        prims,
-                        &cell,
-                        split,
-                        left_out,
-                        right_out,
-                    )
-                };
-                self.ws.stacks[LEFT].shrink(&mut lspan, part.left);
-                self.ws.stacks[RIGHT].shrink(&mut rspan, part.right);
-                (part, Some((lspan, rspan)))
+                let mut rspan = self.ws.lists.alloc(n);
+                let (prims, right_out) = self.ws.lists.two_mut(list, rspan);
+                let part = split_prims(self.params, self.input, prims, &cell, split, right_out);
+                self.ws.lists.shrink(&mut rspan, part.right);
+                (part, Some(rspan))
             }
         };
-        // A split that takes the path's reference growth past the bound
-        // makes a leaf instead.
         let child_dup = self
             .params
             .grown_duplication(dup, n, part.left + part.right);
         if child_dup > self.params.max_duplication {
-            if let Some((lspan, rspan)) = lists {
-                self.ws.stacks[RIGHT].release(rspan);
-                self.ws.stacks[LEFT].release(lspan);
+            debug_assert!(
+                copied || edge.is_some(),
+                "a split over its own list passed the growth bound"
+            );
+            if let Some(r) = rspan {
+                self.ws.lists.release(r);
             }
-            return self.leaf(stack, span);
+            if copied {
+                self.ws.lists.release(list);
+            }
+            return self.leaf(span);
         }
         let me = self.push_node(Node::leaf(0, 0))?;
         // An empty-space cut-off that keeps every primitive hands this
         // node's whole list, in order, to its other child: that child is
         // built on this list and its copy freed at once, so a chain of
-        // cut-offs keeps one list on the stacks, not a copy for each.
+        // cut-offs keeps one list on the stack, not a copy for each. (A
+        // left child with every primitive is this list already.)
         let all_right = part.left == 0 && part.right == n;
         let all_left = part.right == 0 && part.left == n && !all_right;
-        // The children's own lists still live, released once built.
-        let (mut lspan, mut rspan) = (None, None);
-        if let Some((l, r)) = lists {
-            if all_left || all_right {
-                self.ws.stacks[RIGHT].release(r);
-            } else {
-                rspan = Some(r);
+        let rspan = match rspan {
+            Some(r) if all_right => {
+                self.ws.lists.release(r);
+                None
             }
-            if all_left {
-                self.ws.stacks[LEFT].release(l);
-            } else {
-                lspan = Some(l);
-            }
-        }
-        let (left_stack, left_span) = if all_left {
-            (stack, span)
-        } else {
-            (LEFT, lspan.unwrap_or_default())
+            r => r,
         };
-        let (right_stack, right_span) = if all_right {
-            (stack, span)
+        let left_span = list.sub(0, part.left as u32);
+        let right_span = if all_right {
+            list
         } else {
-            (RIGHT, rspan.unwrap_or_default())
+            rspan.unwrap_or_default()
         };
         let (left_cell, right_cell) = cell.split(split.axis, part.pos);
         // Left child first, right child after it (or on another worker).
@@ -466,15 +439,11 @@ impl<S: Spawn> Subtree<'_, S> {
         self.build(
             left_cell,
             part.left_geom,
-            left_stack,
             left_span,
             depth + 1,
             left_heap,
             child_dup,
         )?;
-        if let Some(l) = lspan {
-            self.ws.stacks[LEFT].release(l);
-        }
         let right = self.local_node_count();
         *self.ws.nodes.get_mut(self.node_base + me) =
             Node::inner(split.axis, part.pos, right as u32)
@@ -489,7 +458,7 @@ impl<S: Spawn> Subtree<'_, S> {
             let child = Child {
                 cell: right_cell,
                 geom: part.right_geom,
-                prims: self.ws.stacks[right_stack].get(right_span),
+                prims: self.ws.lists.get(right_span),
                 depth: depth + 1,
                 heap: right_heap,
                 dup: child_dup,
@@ -503,7 +472,6 @@ impl<S: Spawn> Subtree<'_, S> {
             self.build(
                 right_cell,
                 part.right_geom,
-                right_stack,
                 right_span,
                 depth + 1,
                 right_heap,
@@ -511,7 +479,10 @@ impl<S: Spawn> Subtree<'_, S> {
             )?;
         }
         if let Some(r) = rspan {
-            self.ws.stacks[RIGHT].release(r);
+            self.ws.lists.release(r);
+        }
+        if copied {
+            self.ws.lists.release(list);
         }
         Ok(())
     }
@@ -536,12 +507,12 @@ impl<S: Spawn> Subtree<'_, S> {
         Ok(local)
     }
 
-    fn leaf(&mut self, stack: usize, span: Span) -> Result<(), Error> {
+    fn leaf(&mut self, span: Span) -> Result<(), Error> {
         let offset = self.ws.leaf_prims.len() - self.prim_base;
         let Workspace {
-            stacks, leaf_prims, ..
+            lists, leaf_prims, ..
         } = &mut *self.ws;
-        leaf_prims.extend_from_slice(stacks[stack].get(span));
+        leaf_prims.extend_from_slice(lists.get(span));
         self.push_leaf(offset, span.len())
     }
 

@@ -45,7 +45,7 @@ use crate::build::memory::{Charged, MemoryMeter};
 use crate::build::prims::{Input, PrimBox};
 use crate::build::report::{lap, Clock, PhaseKind, TaskTime};
 use crate::build::split::{Geom, Params};
-use crate::build::subtree::{Subtree, LEFT};
+use crate::build::subtree::Subtree;
 use crate::build::BuildConfig;
 use crate::geometry::Aabb;
 use crate::kdtree::NodeTree;
@@ -175,13 +175,13 @@ pub(crate) fn build_parallel(
         let task_start = phase_start.map(|_| Instant::now());
         let start = worker.block_start();
         let WorkerState { ws, links, .. } = worker;
-        // The task's cell, geometry and list (in the worker's left stack).
+        // The task's cell, geometry and list (on the worker's index-list stack).
         let (cell, geom, depth, heap, dup, region, span, parent) = match task.kind {
             TaskKind::Region(j) => {
                 let j = j as usize;
                 let cell = clusters.cell(&scene, j);
-                let span = ws.stacks[LEFT].alloc(n);
-                let list = ws.stacks[LEFT].get_mut(span);
+                let span = ws.lists.alloc(n);
+                let list = ws.lists.get_mut(span);
                 let mut count = 0;
                 let mut geom = PrimBox::default();
                 let mut top = glam::Vec3A::INFINITY;
@@ -197,7 +197,7 @@ pub(crate) fn build_parallel(
                 }
                 let geom = Geom::of(geom, top);
                 let mut span = span;
-                ws.stacks[LEFT].shrink(&mut span, count);
+                ws.lists.shrink(&mut span, count);
                 // The clustering's reference growth, shared out so that the
                 // regions' `count / dup` sum to `n` (see `max_duplication`).
                 let dup = (regions * count) as f32 / n.max(1) as f32;
@@ -208,8 +208,8 @@ pub(crate) fn build_parallel(
                 // Waits for the offering worker to finish writing the list.
                 let offers = offers.lock();
                 let o = offers.slots[s as usize];
-                let span = ws.stacks[LEFT].alloc(o.len);
-                ws.stacks[LEFT]
+                let span = ws.lists.alloc(o.len);
+                ws.lists
                     .get_mut(span)
                     .copy_from_slice(&offers.prims[o.start..o.start + o.len]);
                 (
@@ -247,13 +247,13 @@ pub(crate) fn build_parallel(
             big_visits: 0,
             kept_bins: None,
         };
-        // A failed build leaves its lists on the stacks, unreleased (the
+        // A failed build leaves its lists on the stack, unreleased (the
         // spans it took below this one are still live, so releasing this
         // one would not be last in, first out): the next build starts from
         // a reset workspace.
-        sub.build(cell, geom, LEFT, span, depth, heap, dup)?;
+        sub.build(cell, geom, span, depth, heap, dup)?;
         let (visits, big_visits) = (sub.visits, sub.big_visits);
-        ws.stacks[LEFT].release(span);
+        ws.lists.release(span);
         let block = worker.finish_block(task.id, start);
         if let (Some(phase), Some(start)) = (phase_start, task_start) {
             worker.records.push(TaskTime {

@@ -161,12 +161,13 @@ impl ParallelState {
             let [lists, events] = ws.stack_peak();
             stack_peak = [stack_peak[0].max(lists), stack_peak[1].max(events)];
         }
-        // Room for index lists of at least twice the input on each stack
-        // (a peak of 4/3 of it, and the half again of `grow_to`): the lists
-        // on a region's path reach two to three times the region (bunny-1M
-        // at 2 threads 2.0x, the exploding bunny 3.0x in the frames where
-        // the clustering plane goes along another axis), and the largest
-        // region changes as the input moves.
+        // Room for index lists of at least twice the input (a peak of 4/3
+        // of it, and the half again of `grow_to`): a region's path holds
+        // its list and the right lists below it, about twice the region
+        // (bunny-1M at 2 threads 1.13 times the input), more in the frames
+        // of the exploding bunny where the clustering plane goes along
+        // another axis (1.54 times the input), and the largest region
+        // changes as the input moves.
         stack_peak[0] = stack_peak[0].max(n.saturating_add(n / 3));
         self.chunks.prepare(made, self.workers.len())?;
         for w in &mut self.workers {
