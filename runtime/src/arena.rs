@@ -429,12 +429,15 @@ impl<T: Copy + Default> ChunkStack<T> {
         }
     }
 
-    /// [`reserve`](Self::reserve), with allocation failure as an error.
+    /// [`reserve`](Self::reserve), with allocation failure as an error. The
+    /// old chunks are freed before the new one is allocated, so the two are
+    /// never held at once.
     ///
     /// # Errors
     ///
-    /// [`Error::Capacity`] if `len > u32::MAX` or the chunk cannot be
-    /// allocated; the stack is unchanged then.
+    /// [`Error::Capacity`] if `len > u32::MAX` (the stack is unchanged
+    /// then) or the chunk cannot be allocated (the stack then holds no
+    /// chunk: it is empty, and its next allocation makes one).
     ///
     /// # Panics
     ///
@@ -448,10 +451,10 @@ impl<T: Copy + Default> ChunkStack<T> {
         if self.room() >= len {
             return Ok(());
         }
-        let chunk = Self::new_chunk(len)?;
+        u32::try_from(len).map_err(|_| Error::Capacity { requested: len })?;
         self.chunks.clear();
-        self.chunks.push(chunk);
         self.current = 0;
+        self.chunks.push(Self::new_chunk(len)?);
         Ok(())
     }
 
@@ -979,6 +982,20 @@ mod tests {
         let mut stack = ChunkStack::<u32>::new(16);
         let a = stack.alloc(8);
         let _ = stack.two_mut(a.sub(0, 4), a.sub(3, 4));
+    }
+
+    #[test]
+    fn a_reserve_replaces_the_chunks_by_one_of_the_room() {
+        let mut stack = ChunkStack::<u64>::new(4);
+        let a = stack.alloc(3);
+        let b = stack.alloc(3);
+        stack.release(b);
+        stack.release(a);
+        stack.reset();
+        assert_eq!(stack.chunk_count(), 2);
+        stack.reserve(10);
+        assert_eq!((stack.chunk_count(), stack.room()), (1, 10));
+        assert_eq!(stack.capacity_bytes(), 80);
     }
 
     #[test]

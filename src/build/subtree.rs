@@ -104,6 +104,8 @@ impl Workspace {
         let room = grow_to(self.stack_room[0], stack_peak[0]);
         self.lists.reset();
         if let Some(room) = room {
+            // The old chunks go first: none is kept if the new one fails.
+            self.stack_room[0] = 0;
             self.lists.try_reserve(room)?;
             self.stack_room[0] = room;
         }
