@@ -135,7 +135,11 @@ pub fn count_sides(
 /// pairs a turn: a quarter of the loop's branches (its exit, at a count
 /// that changes from call to call, is mispredicted).
 #[inline(always)]
-fn for_pairs(from: &[Splat8], below: &[Splat8], mut count: impl FnMut(&Splat8, &Splat8)) {
+pub(crate) fn for_pairs(
+    from: &[Splat8],
+    below: &[Splat8],
+    mut count: impl FnMut(&Splat8, &Splat8),
+) {
     let (from4, below4) = (from.chunks_exact(4), below.chunks_exact(4));
     let (from_rest, below_rest) = (from4.remainder(), below4.remainder());
     for (f, b) in from4.zip(below4) {

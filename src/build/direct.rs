@@ -18,7 +18,7 @@
 use std::hint::select_unpredictable;
 
 use glam::{BVec4A, Vec3A, Vec4};
-use kdray_runtime::{count_sides, Splat8};
+use kdray_runtime::{cheapest_planes, count_sides, Splat8};
 
 use super::prims::PrimBox;
 use super::split::{lane, AxesCost, AxisCost, Best, Params, Split};
@@ -185,41 +185,81 @@ impl DirectScratch {
             let (lo_at_min, hi_at_min) = at_face(|x, face| x <= face, cmin);
             axis_cost.keep_better(best, cmin.next_up(), lo_at_min, n32 - hi_at_min);
         }
-        let cost = AxesCost::on_axis(params, cell, inv_area, A);
-        let mut lanes = TieBest::NONE;
         // Whole fours of boxes, the rest reached by no plane and under
         // none: the count's loop then has no remainder.
         let boxes4 = n.div_ceil(4) * 4;
         self.left_from[n..boxes4].fill(Splat8::new(f32::INFINITY));
         self.right_below[n..boxes4].fill(Splat8::new(f32::NEG_INFINITY));
-        count_sides(
+        // Counted and costed eight planes at a time where the CPU can
+        // (the same costs: see `AxisCost::plane_cost`), the counts kept in
+        // registers; else counted, then costed four at a time.
+        let cheapest = cheapest_planes(
             &self.planes[..eights],
             &self.left_from[..boxes4],
             &self.right_below[..boxes4],
-            &mut self.left,
-            &mut self.right,
+            &axis_cost.plane_cost(),
         );
-        let counts = self.left[..fours]
-            .chunks_exact(4)
-            .zip(self.right.chunks_exact(4));
-        for (four, (left, right)) in self.planes[..fours].chunks_exact(4).zip(counts) {
-            let pos = Vec4::from_slice(four);
-            let (left, right) = (Vec4::from_slice(left), Vec4::from_slice(right));
-            let empty = left.cmpeq(Vec4::ZERO) | right.cmpeq(Vec4::ZERO);
-            let c = Vec4::select(
-                cost.inside4(pos),
-                cost.cost4(pos, (left, right), empty),
-                Vec4::INFINITY,
+        if let Some((any, full)) = cheapest {
+            if any.cost < best.any.cost {
+                best.any = Split {
+                    axis: A,
+                    pos: any.pos,
+                    cost: any.cost,
+                    empty: any.empty,
+                };
+            }
+            if full.cost < best.full.cost {
+                best.full = Split {
+                    axis: A,
+                    pos: full.pos,
+                    cost: full.cost,
+                    empty: false,
+                };
+            }
+        } else {
+            let cost = AxesCost::on_axis(params, cell, inv_area, A);
+            count_sides(
+                &self.planes[..eights],
+                &self.left_from[..boxes4],
+                &self.right_below[..boxes4],
+                &mut self.left,
+                &mut self.right,
             );
-            lanes.add(c, pos, empty);
+            cost_fours::<A>(&cost, &self.planes[..fours], &self.left, &self.right, best);
         }
-        lanes.keep_in(A, best);
         // Boxes flat in the upper face, met last.
         if high_bottom >= cmax {
             let (lo_at_max, hi_at_max) = at_face(|x, face| x >= face, cmax);
             axis_cost.keep_better(best, cmax.next_down(), n32 - lo_at_max, hi_at_max);
         }
     }
+}
+
+/// The planes of axis `A` of `planes` (whole fours), with the counts
+/// `left` and `right` of [`count_sides`], costed four at a time and kept
+/// in `best` as the sweep would keep them: where the CPU has no AVX2 for
+/// [`cheapest_planes`].
+fn cost_fours<const A: usize>(
+    cost: &AxesCost,
+    planes: &[f32],
+    left: &[f32],
+    right: &[f32],
+    best: &mut Best,
+) {
+    let mut lanes = TieBest::NONE;
+    let counts = left.chunks_exact(4).zip(right.chunks_exact(4));
+    for (four, (left, right)) in planes.chunks_exact(4).zip(counts) {
+        let pos = Vec4::from_slice(four);
+        let (left, right) = (Vec4::from_slice(left), Vec4::from_slice(right));
+        let empty = left.cmpeq(Vec4::ZERO) | right.cmpeq(Vec4::ZERO);
+        let c = Vec4::select(
+            cost.inside4(pos),
+            cost.cost4(pos, (left, right), empty),
+            Vec4::INFINITY,
+        );
+        lanes.add(c, pos, empty);
+    }
+    lanes.keep_in(A, best);
 }
 
 /// Fills slab 0 with a small subtree's root.
@@ -602,6 +642,97 @@ mod tests {
                 [a, b, corner(next())]
             })
             .collect()
+    }
+
+    /// The plane kernel (AVX2, where the CPU has it) keeps the planes the
+    /// count and the costs four at a time keep, the machine's other path:
+    /// on planes and boxes of a coarse grid, ties and empty sides included.
+    #[test]
+    fn the_plane_kernel_keeps_the_fours_planes() {
+        let mut seed = 0x6c8e_9cf5_7093_2b31u64;
+        let mut next = move |k: u64| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed % k
+        };
+        let params = Params::new(&BuildConfig::default(), 1000);
+        let mut kernel_ran = 0;
+        for trial in 0..2000 {
+            let grid = |v: u64| v as f32 * 0.25;
+            let lo = Vec3::new(grid(next(4)), grid(next(4)), grid(next(4)));
+            let cell = Aabb::new(
+                lo,
+                lo + Vec3::new(grid(1 + next(16)), grid(1 + next(16)), grid(1 + next(16))),
+            );
+            let inv_area = 1.0 / cell.surface_area();
+            let n = 1 + next(DIRECT_MAX as u64) as usize;
+            let boxes: Vec<(f32, f32)> = (0..n)
+                .map(|_| {
+                    let b = grid(next(24));
+                    (b, b + grid(next(6)))
+                })
+                .collect();
+            let mut planes = [f32::INFINITY; CANDIDATES];
+            for (k, &(b, t)) in boxes.iter().enumerate() {
+                (planes[2 * k], planes[2 * k + 1]) = (b, t);
+            }
+            let eights = (2 * n).div_ceil(8) * 8;
+            let boxes4 = n.div_ceil(4) * 4;
+            let mut from = vec![Splat8::new(f32::INFINITY); boxes4];
+            let mut below = vec![Splat8::new(f32::NEG_INFINITY); boxes4];
+            for (k, &(b, t)) in boxes.iter().enumerate() {
+                from[k] = Splat8::new(if b == t { b } else { above(b) });
+                below[k] = Splat8::new(t);
+            }
+            let axis = trial % 3;
+            let mut one = |a: usize| -> Best {
+                let mut best = Best::NONE;
+                let cost = AxisCost::new(&params, &cell, inv_area, a).plane_cost();
+                if let Some((any, full)) = cheapest_planes(&planes[..eights], &from, &below, &cost)
+                {
+                    kernel_ran += 1;
+                    if any.cost < best.any.cost {
+                        best.any = Split {
+                            axis: a,
+                            pos: any.pos,
+                            cost: any.cost,
+                            empty: any.empty,
+                        };
+                    }
+                    if full.cost < best.full.cost {
+                        best.full = Split {
+                            axis: a,
+                            pos: full.pos,
+                            cost: full.cost,
+                            empty: false,
+                        };
+                    }
+                }
+                best
+            };
+            let fours = |a: usize| -> Best {
+                let mut best = Best::NONE;
+                let (mut left, mut right) = ([0.0; CANDIDATES], [0.0; CANDIDATES]);
+                count_sides(&planes[..eights], &from, &below, &mut left, &mut right);
+                let cost = AxesCost::on_axis(&params, &cell, inv_area, a);
+                let fours = (2 * n).div_ceil(4) * 4;
+                match a {
+                    0 => cost_fours::<0>(&cost, &planes[..fours], &left, &right, &mut best),
+                    1 => cost_fours::<1>(&cost, &planes[..fours], &left, &right, &mut best),
+                    _ => cost_fours::<2>(&cost, &planes[..fours], &left, &right, &mut best),
+                }
+                best
+            };
+            let got = one(axis);
+            if kernel_ran > 0 {
+                assert_eq!(got, fours(axis), "trial {trial}");
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            assert_eq!(kernel_ran, 2000, "the kernel ran for every trial");
+        }
     }
 
     /// The direct builder builds the event builder's subtree node for node

@@ -285,6 +285,23 @@ impl AxisCost {
         }
     }
 
+    /// The costs as the runtime's plane kernel takes them
+    /// ([`kdray_runtime::cheapest_planes`]): the same values, costed in the
+    /// same operations as [`AxisCost::cost`].
+    #[inline]
+    pub(super) fn plane_cost(&self) -> kdray_runtime::AxisPlaneCost {
+        kdray_runtime::AxisPlaneCost {
+            cmin: self.cmin,
+            cmax: self.cmax,
+            face: self.face,
+            ring: self.ring,
+            traversal: self.traversal,
+            intersect: self.intersect,
+            empty_factor: self.empty_factor,
+            inv_area: self.inv_area,
+        }
+    }
+
     /// Whether the plane at `pos` lies strictly inside the cell.
     #[inline]
     pub(super) fn inside(&self, pos: f32) -> bool {
