@@ -78,7 +78,9 @@ pub use arena::{ChunkPool, ChunkReserve, ChunkStack, Span};
 pub use counting::CountingAllocator;
 pub use error::Error;
 pub use lanes::{count_sides, truncate4, truncate4_shl, Splat8};
-pub use planes::{cheapest_planes, AxisPlaneCost, CheapestPlane};
+pub use planes::{
+    cheapest_bin_planes, cheapest_planes, AxisPlaneCost, BinBests, BinPlaneCosts, CheapestPlane,
+};
 pub use pool::WorkerPool;
 pub use prefetch::prefetch;
 pub use stack::FixedStack;

@@ -11,7 +11,7 @@
 //! floor(log10 N))`, and scales the counts back.
 
 use glam::{BVec4A, Vec3A, Vec4};
-use kdray_runtime::{prefetch, truncate4_shl};
+use kdray_runtime::{cheapest_bin_planes, prefetch, truncate4_shl};
 
 use super::prims::{PrimBox, PrimBoxes, PREFETCH_AHEAD};
 use super::split::{AxesCost, AxisCost, Best, LaneBest, Params};
@@ -188,6 +188,23 @@ pub(super) fn best_of_bins(
     counts: &[u32],
     binned: &Binned,
 ) -> Best {
+    best_of_bins_by(params, boxes, prims, cell, geom, counts, binned, true)
+}
+
+/// [`best_of_bins`], with the bin boundaries costed by the runtime's kernel
+/// where the CPU can when `kernel`, else four lanes a plane.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn best_of_bins_by(
+    params: &Params,
+    boxes: &PrimBoxes,
+    prims: &[u32],
+    cell: &Aabb,
+    geom: &Aabb,
+    counts: &[u32],
+    binned: &Binned,
+    kernel: bool,
+) -> Best {
     let boxes = boxes.as_slice();
     let bins = params.bins;
     let n = prims.len();
@@ -202,14 +219,18 @@ pub(super) fn best_of_bins(
     // An axis on which the geometry is flat has no inner boundaries.
     let flat = lo_edge.cmpeq(hi_edge);
     let step = (hi_edge - lo_edge) / bins as f32;
-    let lanes = bin_boundaries(
-        &AxesCost::new(params, cell, inv_area),
-        &counts[..BIN_COUNTERS * bins],
-        lo_edge,
-        step,
-        weight,
-        !flat & BVec4A::new(true, true, true, false),
-    );
+    let costs = AxesCost::new(params, cell, inv_area);
+    let counts = &counts[..BIN_COUNTERS * bins];
+    let valid = !flat & BVec4A::new(true, true, true, false);
+    // Two planes at a time where the CPU can (the same costs and choices:
+    // see `AxesCost::bin_costs`), else one.
+    let kept = kernel
+        .then(|| cheapest_bin_planes(counts, &costs.bin_costs(lo_edge, step, weight, valid)))
+        .flatten();
+    let lanes = match kept {
+        Some(kept) => LaneBest::from_bins(&kept),
+        None => bin_boundaries(&costs, counts, lo_edge, step, weight, valid),
+    };
     let mut best = Best::NONE;
     for a in 0..3 {
         let cost = AxisCost::new(params, cell, inv_area, a);
@@ -406,6 +427,11 @@ mod tests {
             let one_by_one =
                 best_plane_by_plane(&params, &boxes, &prims, &cell, &geom, &counts, &binned);
             assert_eq!(lanes, one_by_one, "trial {trial}");
+            // The four-lane path, which runs where the CPU has no AVX2.
+            let fours = best_of_bins_by(
+                &params, &boxes, &prims, &cell, &geom, &counts, &binned, false,
+            );
+            assert_eq!(fours, one_by_one, "trial {trial}, four lanes");
             splits += usize::from(lanes.full.is_valid());
         }
         assert!(splits > 300, "{splits}");

@@ -407,6 +407,35 @@ impl AxesCost {
         }
     }
 
+    /// The costs as the runtime's bin-plane kernel takes them
+    /// ([`kdray_runtime::cheapest_bin_planes`]), with the planes at
+    /// `lo_edge + step * at` of the `valid` lanes and the counts scaled by
+    /// `weight`: the same values, costed in the same operations as
+    /// [`AxesCost::cost4`].
+    #[inline]
+    pub(super) fn bin_costs(
+        &self,
+        lo_edge: Vec4,
+        step: Vec4,
+        weight: f32,
+        valid: BVec4A,
+    ) -> kdray_runtime::BinPlaneCosts {
+        kdray_runtime::BinPlaneCosts {
+            cmin: self.cmin.to_array(),
+            cmax: self.cmax.to_array(),
+            face: self.face.to_array(),
+            ring: self.ring.to_array(),
+            traversal: self.traversal,
+            intersect: self.intersect,
+            empty_factor: self.empty_factor,
+            inv_area: self.inv_area,
+            lo_edge: lo_edge.to_array(),
+            step: step.to_array(),
+            weight,
+            valid: std::array::from_fn(|a| valid.test(a)),
+        }
+    }
+
     /// Whether the plane of each lane's axis at that lane of `pos` lies
     /// strictly inside the cell.
     #[inline]
@@ -451,6 +480,20 @@ impl LaneBest {
         full_cost: Vec4::INFINITY,
         full_at: Vec4::ZERO,
     };
+
+    /// The lanes the runtime's bin-plane kernel kept
+    /// ([`kdray_runtime::cheapest_bin_planes`]).
+    #[inline]
+    pub(super) fn from_bins(b: &kdray_runtime::BinBests) -> LaneBest {
+        let [x, y, z, w] = b.any_empty;
+        LaneBest {
+            any_cost: Vec4::from_array(b.any_cost),
+            any_at: Vec4::from_array(b.any_at),
+            any_empty: BVec4A::new(x, y, z, w),
+            full_cost: Vec4::from_array(b.full_cost),
+            full_at: Vec4::from_array(b.full_at),
+        }
+    }
 
     /// Offer four planes of order keys `at` and costs `c` (infinite where
     /// there is no valid plane), `empty` where a side has no primitives.
