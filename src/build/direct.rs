@@ -384,12 +384,76 @@ impl TieBest {
     }
 }
 
+/// The sides of a box (of primitive `id`) against the plane at `pos` on
+/// axis `A` of `cell`, as the splitting pass finds them: a straddler only
+/// where its triangle reaches, if `tris` (`culled` set when it reaches one
+/// side only).
+#[inline(always)]
+fn box_sides<const A: usize>(
+    b: &PrimBox,
+    id: u32,
+    cell: &Aabb,
+    pos: f32,
+    tris: Option<&[[glam::Vec3; 3]]>,
+    culled: &mut bool,
+) -> (bool, bool) {
+    let (lo, hi) = (lane::<A>(b.lo), lane::<A>(b.hi));
+    let mut left = (lo < pos) | ((lo == pos) & (hi == pos));
+    let mut right = hi > pos;
+    if left & right {
+        // A straddler goes only where its triangle reaches.
+        if let Some(tris) = tris {
+            (left, right) = straddler_sides(&tris[id as usize], cell, A, pos);
+            *culled |= !(left & right);
+        }
+    }
+    (left, right)
+}
+
+/// The children's counts of a split, the left boxes' highest top and the
+/// right boxes' lowest bottom on its axis (clipped at the plane), and
+/// whether a straddler went to one side only.
+#[derive(Clone, Copy, Debug)]
+struct Tally {
+    left: usize,
+    right: usize,
+    left_top: f32,
+    right_bottom: f32,
+    culled: bool,
+}
+
+impl Tally {
+    const NONE: Tally = Tally {
+        left: 0,
+        right: 0,
+        left_top: f32::NEG_INFINITY,
+        right_bottom: f32::INFINITY,
+        culled: false,
+    };
+
+    /// Count a box of bounds `lo..hi` on the axis going to the sides given.
+    #[inline(always)]
+    fn add(&mut self, lo: f32, hi: f32, pos: f32, (left, right): (bool, bool)) {
+        self.left += usize::from(left);
+        self.right += usize::from(right);
+        // Selects, not branches: the sides follow no pattern.
+        let top = select_unpredictable(left, hi.min(pos), f32::NEG_INFINITY);
+        let bottom = select_unpredictable(right, lo.max(pos), f32::INFINITY);
+        self.left_top = if top > self.left_top {
+            top
+        } else {
+            self.left_top
+        };
+        self.right_bottom = if bottom < self.right_bottom {
+            bottom
+        } else {
+            self.right_bottom
+        };
+    }
+}
+
 /// The sides of the `n` boxes of `slab` against the plane at `pos` on axis
-/// `A` of `cell`, as the splitting pass finds them (a straddler only where
-/// its triangle reaches, if `tris`), into `sides`; returns the children's
-/// counts, the left boxes' highest top and the right boxes' lowest
-/// bottom on the axis (clipped at the plane), and whether a straddler went
-/// to one side only.
+/// `A` of `cell` (see [`box_sides`]), into `sides`, and their [`Tally`].
 #[inline(always)]
 fn classify<const A: usize>(
     slab: &Slab,
@@ -398,36 +462,41 @@ fn classify<const A: usize>(
     pos: f32,
     tris: Option<&[[glam::Vec3; 3]]>,
     sides: &mut [u8; DIRECT_MAX],
-) -> (usize, usize, f32, f32, bool) {
-    let (mut nl, mut nr) = (0usize, 0usize);
-    let (mut left_top, mut right_bottom) = (f32::NEG_INFINITY, f32::INFINITY);
-    let mut culled = false;
+) -> Tally {
+    let mut tally = Tally::NONE;
     for (i, b) in slab.boxes[..n].iter().enumerate() {
-        let (lo, hi) = (lane::<A>(b.lo), lane::<A>(b.hi));
-        let mut left = (lo < pos) | ((lo == pos) & (hi == pos));
-        let mut right = hi > pos;
-        if left & right {
-            // A straddler goes only where its triangle reaches.
-            if let Some(tris) = tris {
-                let tri = &tris[slab.ids[i] as usize];
-                (left, right) = straddler_sides(tri, cell, A, pos);
-                culled |= !(left & right);
-            }
-        }
+        let (left, right) = box_sides::<A>(b, slab.ids[i], cell, pos, tris, &mut tally.culled);
         sides[i] = (u8::from(left) * GOES_LEFT) | (u8::from(right) * GOES_RIGHT);
-        nl += usize::from(left);
-        nr += usize::from(right);
-        // Selects, not branches: the sides follow no pattern.
-        let top = select_unpredictable(left, hi.min(pos), f32::NEG_INFINITY);
-        let bottom = select_unpredictable(right, lo.max(pos), f32::INFINITY);
-        left_top = if top > left_top { top } else { left_top };
-        right_bottom = if bottom < right_bottom {
-            bottom
-        } else {
-            right_bottom
-        };
+        tally.add(lane::<A>(b.lo), lane::<A>(b.hi), pos, (left, right));
     }
-    (nl, nr, left_top, right_bottom, culled)
+    tally
+}
+
+/// [`classify`], writing the children as it goes: the boxes going left to
+/// `left` from its start, those going right over `slab` from its start (a
+/// box is read before any write reaches it), each box as it is (see
+/// [`Slab`]).
+#[inline(always)]
+fn classify_into<const A: usize>(
+    slab: &mut Slab,
+    left: &mut Slab,
+    n: usize,
+    cell: &Aabb,
+    pos: f32,
+    tris: Option<&[[glam::Vec3; 3]]>,
+) -> Tally {
+    let mut tally = Tally::NONE;
+    for i in 0..n {
+        let (b, from, id) = (slab.boxes[i], slab.from[i], slab.ids[i]);
+        let goes = box_sides::<A>(&b, id, cell, pos, tris, &mut tally.culled);
+        // Written on both sides always, kept where the box goes: no
+        // branch on the side.
+        let (l, r) = (tally.left, tally.right);
+        (left.boxes[l], left.from[l], left.ids[l]) = (b, from, id);
+        (slab.boxes[r], slab.from[r], slab.ids[r]) = (b, from, id);
+        tally.add(lane::<A>(b.lo), lane::<A>(b.hi), pos, goes);
+    }
+    tally
 }
 
 /// A primitive goes to the left child.
@@ -483,31 +552,55 @@ impl<S: Spawn> Subtree<'_, S> {
             return self.direct_leaf(slot, n);
         };
         let (axis, mut pos) = (split.axis, split.pos);
-        // Classify, as the splitting pass does.
-        let mut sides = [0u8; DIRECT_MAX];
-        let classify = match axis {
-            0 => classify::<0>,
-            1 => classify::<1>,
-            _ => classify::<2>,
+        // Classify, as the splitting pass does, and write the children: the
+        // left one in the next slab, the right one over this one. Unless
+        // the split might take the path's reference growth past its bound
+        // (`2 dup` above it), which makes a leaf of this slab: then the
+        // sides first, the children after.
+        let tris = self.input.tris;
+        let (below, above) = direct.slabs.split_at_mut(slot + 1);
+        let (slab, left_slab) = (&mut below[slot], &mut above[0]);
+        let tally = if dup * 2.0 <= params.max_duplication {
+            match axis {
+                0 => classify_into::<0>(slab, left_slab, n, &cell, pos, tris),
+                1 => classify_into::<1>(slab, left_slab, n, &cell, pos, tris),
+                _ => classify_into::<2>(slab, left_slab, n, &cell, pos, tris),
+            }
+        } else {
+            let mut sides = [0u8; DIRECT_MAX];
+            let tally = match axis {
+                0 => classify::<0>(slab, n, &cell, pos, tris, &mut sides),
+                1 => classify::<1>(slab, n, &cell, pos, tris, &mut sides),
+                _ => classify::<2>(slab, n, &cell, pos, tris, &mut sides),
+            };
+            if params.grown_duplication(dup, n, tally.left + tally.right) > params.max_duplication {
+                return self.direct_leaf(slot, n);
+            }
+            let mut at = 0;
+            for (i, &side) in sides[..n].iter().enumerate() {
+                left_slab.boxes[at] = slab.boxes[i];
+                left_slab.from[at] = slab.from[i];
+                left_slab.ids[at] = slab.ids[i];
+                at += usize::from(side & GOES_LEFT != 0);
+            }
+            let mut at = 0;
+            for (i, &side) in sides[..n].iter().enumerate() {
+                slab.boxes[at] = slab.boxes[i];
+                slab.from[at] = slab.from[i];
+                slab.ids[at] = slab.ids[i];
+                at += usize::from(side & GOES_RIGHT != 0);
+            }
+            tally
         };
-        let (nl, nr, left_top, right_bottom, culled) = classify(
-            &direct.slabs[slot],
-            n,
-            &cell,
-            pos,
-            self.input.tris,
-            &mut sides,
-        );
-        // A split that takes the path's reference growth past the bound
-        // makes a leaf instead.
+        let (nl, nr) = (tally.left, tally.right);
+        // Within the bound (children of at most twice the references cannot
+        // pass it when `2 dup` is within it).
         let child_dup = params.grown_duplication(dup, n, nl + nr);
-        if child_dup > params.max_duplication {
-            return self.direct_leaf(slot, n);
-        }
+        debug_assert!(child_dup <= params.max_duplication);
         // Move the plane into the empty space between the children, to the
         // end with the lower SAH (not when a straddler went to one side
         // only).
-        if !culled {
+        if !tally.culled {
             let inv_area = 1.0 / cell.surface_area();
             pos = params.plane_in_gap(
                 &cell,
@@ -515,27 +608,8 @@ impl<S: Spawn> Subtree<'_, S> {
                 axis,
                 pos,
                 (nl, nr),
-                (left_top, right_bottom),
+                (tally.left_top, tally.right_bottom),
             );
-        }
-        // The children: the left one in the next slab, the right one over
-        // this one (a box is read before any box at or after it is
-        // written), each box as it is (see `Slab`).
-        let (below, above) = direct.slabs.split_at_mut(slot + 1);
-        let (slab, left_slab) = (&mut below[slot], &mut above[0]);
-        let mut at = 0;
-        for (i, &side) in sides[..n].iter().enumerate() {
-            left_slab.boxes[at] = slab.boxes[i];
-            left_slab.from[at] = slab.from[i];
-            left_slab.ids[at] = slab.ids[i];
-            at += usize::from(side & GOES_LEFT != 0);
-        }
-        let mut at = 0;
-        for (i, &side) in sides[..n].iter().enumerate() {
-            slab.boxes[at] = slab.boxes[i];
-            slab.from[at] = slab.from[i];
-            slab.ids[at] = slab.ids[i];
-            at += usize::from(side & GOES_RIGHT != 0);
         }
         let me = self.push_node(Node::leaf(0, 0))?;
         let (left_cell, right_cell) = cell.split(axis, pos);
