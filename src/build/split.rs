@@ -674,6 +674,11 @@ fn split_on<const A: usize>(
         let p = list[i];
         if let Some(&q) = list.get(i + PREFETCH_AHEAD) {
             prefetch(&boxes[q as usize]);
+            // And its triangle, read if its box straddles the plane: an
+            // unasked-for load there was a fifth of this pass on bunny-1M.
+            if let Some(tris) = tris {
+                prefetch(&tris[q as usize]);
+            }
         }
         let b = boxes[p as usize].clip(&cell_box);
         let (lo, hi) = (lane::<A>(b.lo), lane::<A>(b.hi));
