@@ -20,6 +20,11 @@
 //!   that they follow the work.
 //! - [`prefetch`]: ask for a value's cache line ahead of a loop that will
 //!   read it through an index.
+//! - The builder's SIMD kernels, with AVX2 where the CPU has it:
+//!   [`count_sides`] (a node's candidate planes against its boxes),
+//!   [`cheapest_planes`] (those counts costed by the surface-area
+//!   heuristic, the cheapest plane kept), [`cheapest_bin_planes`] (the same
+//!   over min-max bins), [`truncate4`].
 //!
 //! A fork-join sum over a binary tree of ranges, and a data-parallel sum:
 //!
