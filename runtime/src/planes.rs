@@ -116,6 +116,72 @@ pub fn cheapest_planes(
     None
 }
 
+/// An [`AxisPlaneCost`] (or the three axes' of a [`BinPlaneCosts`]) in
+/// AVX registers, for eight planes at a time.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct Costs8 {
+    cmin: std::arch::x86_64::__m256,
+    cmax: std::arch::x86_64::__m256,
+    face: std::arch::x86_64::__m256,
+    ring: std::arch::x86_64::__m256,
+    traversal: std::arch::x86_64::__m256,
+    intersect: std::arch::x86_64::__m256,
+    empty_factor: std::arch::x86_64::__m256,
+    inv_area: std::arch::x86_64::__m256,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Costs8 {
+    /// The costs of the planes at `pos` with `left` and `right` primitives:
+    /// [`AxisPlaneCost::cost`] lane by lane, operation for operation, and
+    /// infinity where a plane is not strictly inside the cell or not `ok`;
+    /// with the lanes where a side is empty.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn cost(
+        &self,
+        pos: std::arch::x86_64::__m256,
+        left: std::arch::x86_64::__m256,
+        right: std::arch::x86_64::__m256,
+        ok: std::arch::x86_64::__m256,
+    ) -> (std::arch::x86_64::__m256, std::arch::x86_64::__m256) {
+        use std::arch::x86_64::{
+            _mm256_add_ps, _mm256_and_ps, _mm256_blendv_ps, _mm256_cmp_ps, _mm256_mul_ps,
+            _mm256_or_ps, _mm256_set1_ps, _mm256_setzero_ps, _mm256_sub_ps, _CMP_EQ_OQ, _CMP_GT_OQ,
+            _CMP_LT_OQ,
+        };
+        let zero = _mm256_setzero_ps();
+        let empty = _mm256_or_ps(
+            _mm256_cmp_ps::<_CMP_EQ_OQ>(left, zero),
+            _mm256_cmp_ps::<_CMP_EQ_OQ>(right, zero),
+        );
+        let inside = _mm256_and_ps(
+            _mm256_cmp_ps::<_CMP_GT_OQ>(pos, self.cmin),
+            _mm256_cmp_ps::<_CMP_LT_OQ>(pos, self.cmax),
+        );
+        let two = _mm256_set1_ps(2.0);
+        let wl = _mm256_sub_ps(pos, self.cmin);
+        let wr = _mm256_sub_ps(self.cmax, pos);
+        let al = _mm256_mul_ps(two, _mm256_add_ps(self.face, _mm256_mul_ps(self.ring, wl)));
+        let ar = _mm256_mul_ps(two, _mm256_add_ps(self.face, _mm256_mul_ps(self.ring, wr)));
+        let factor = _mm256_blendv_ps(_mm256_set1_ps(1.0), self.empty_factor, empty);
+        let areas = _mm256_add_ps(_mm256_mul_ps(al, left), _mm256_mul_ps(ar, right));
+        let c = _mm256_add_ps(
+            self.traversal,
+            _mm256_mul_ps(
+                _mm256_mul_ps(_mm256_mul_ps(self.intersect, factor), areas),
+                self.inv_area,
+            ),
+        );
+        let ok = _mm256_and_ps(ok, inside);
+        (
+            _mm256_blendv_ps(_mm256_set1_ps(f32::INFINITY), c, ok),
+            empty,
+        )
+    }
+}
+
 /// [`cheapest_planes`] with AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
@@ -126,11 +192,10 @@ fn cheapest_planes_avx2(
     cost: &AxisPlaneCost,
 ) -> (CheapestPlane, CheapestPlane) {
     use std::arch::x86_64::{
-        __m256, __m256i, _mm256_add_ps, _mm256_and_ps, _mm256_andnot_ps, _mm256_blendv_ps,
-        _mm256_castps_si256, _mm256_cmp_ps, _mm256_cvtepi32_ps, _mm256_min_ps, _mm256_movemask_ps,
-        _mm256_mul_ps, _mm256_or_ps, _mm256_permute2f128_ps, _mm256_set1_ps, _mm256_setzero_ps,
-        _mm256_setzero_si256, _mm256_shuffle_ps, _mm256_sub_epi32, _mm256_sub_ps, _CMP_EQ_OQ,
-        _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LT_OQ,
+        __m256, __m256i, _mm256_and_ps, _mm256_andnot_ps, _mm256_blendv_ps, _mm256_castps_si256,
+        _mm256_cmp_ps, _mm256_cvtepi32_ps, _mm256_min_ps, _mm256_movemask_ps, _mm256_or_ps,
+        _mm256_permute2f128_ps, _mm256_set1_ps, _mm256_setzero_ps, _mm256_setzero_si256,
+        _mm256_shuffle_ps, _mm256_sub_epi32, _CMP_EQ_OQ, _CMP_GE_OQ, _CMP_LT_OQ,
     };
     let lanes = |v: &[f32]| {
         let v: [f32; 8] = v.try_into().expect("eight lanes");
@@ -143,15 +208,17 @@ fn cheapest_planes_avx2(
     // SAFETY: as above.
     let floats = |v: __m256| unsafe { std::mem::transmute::<__m256, [f32; 8]>(v) };
     let one = |x: f32| _mm256_set1_ps(x);
-    let (cmin, cmax, face, ring) = (
-        one(cost.cmin),
-        one(cost.cmax),
-        one(cost.face),
-        one(cost.ring),
-    );
-    let (traversal, intersect) = (one(cost.traversal), one(cost.intersect));
-    let (empty_factor, inv_area, two) = (one(cost.empty_factor), one(cost.inv_area), one(2.0));
-    let (inf, unit) = (one(f32::INFINITY), one(1.0));
+    let costs = Costs8 {
+        cmin: one(cost.cmin),
+        cmax: one(cost.cmax),
+        face: one(cost.face),
+        ring: one(cost.ring),
+        traversal: one(cost.traversal),
+        intersect: one(cost.intersect),
+        empty_factor: one(cost.empty_factor),
+        inv_area: one(cost.inv_area),
+    };
+    let (inf, all) = (one(f32::INFINITY), one(f32::from_bits(u32::MAX)));
     let (mut any_cost, mut any_pos, mut any_empty) = (inf, inf, _mm256_setzero_ps());
     let (mut full_cost, mut full_pos) = (inf, inf);
     for p in planes.chunks_exact(8) {
@@ -166,30 +233,7 @@ fn cheapest_planes_avx2(
             right = _mm256_sub_epi32(right, _mm256_castps_si256(under));
         });
         let (left, right) = (_mm256_cvtepi32_ps(left), _mm256_cvtepi32_ps(right));
-        let zero = _mm256_setzero_ps();
-        let empty = _mm256_or_ps(
-            _mm256_cmp_ps::<_CMP_EQ_OQ>(left, zero),
-            _mm256_cmp_ps::<_CMP_EQ_OQ>(right, zero),
-        );
-        let inside = _mm256_and_ps(
-            _mm256_cmp_ps::<_CMP_GT_OQ>(p, cmin),
-            _mm256_cmp_ps::<_CMP_LT_OQ>(p, cmax),
-        );
-        // `AxisPlaneCost::cost`, operation for operation.
-        let wl = _mm256_sub_ps(p, cmin);
-        let wr = _mm256_sub_ps(cmax, p);
-        let al = _mm256_mul_ps(two, _mm256_add_ps(face, _mm256_mul_ps(ring, wl)));
-        let ar = _mm256_mul_ps(two, _mm256_add_ps(face, _mm256_mul_ps(ring, wr)));
-        let factor = _mm256_blendv_ps(unit, empty_factor, empty);
-        let areas = _mm256_add_ps(_mm256_mul_ps(al, left), _mm256_mul_ps(ar, right));
-        let c = _mm256_add_ps(
-            traversal,
-            _mm256_mul_ps(
-                _mm256_mul_ps(_mm256_mul_ps(intersect, factor), areas),
-                inv_area,
-            ),
-        );
-        let c = _mm256_blendv_ps(inf, c, inside);
+        let (c, empty) = costs.cost(p, left, right, all);
         // Where the plane is cheaper than the lane's, or as cheap and lower.
         let before = |kept: __m256, at: __m256| {
             _mm256_or_ps(
@@ -325,11 +369,10 @@ pub fn cheapest_bin_planes(counts: &[u32], cost: &BinPlaneCosts) -> Option<BinBe
 #[target_feature(enable = "avx2")]
 fn cheapest_bin_planes_avx2(counts: &[u32], cost: &BinPlaneCosts) -> BinBests {
     use std::arch::x86_64::{
-        __m256, __m256i, _mm256_add_epi32, _mm256_add_ps, _mm256_and_ps, _mm256_andnot_ps,
-        _mm256_blendv_ps, _mm256_cmp_ps, _mm256_cvtepi32_ps, _mm256_loadu_si256, _mm256_mul_ps,
-        _mm256_or_ps, _mm256_permute2f128_ps, _mm256_permute2x128_si256, _mm256_set1_ps,
-        _mm256_setzero_ps, _mm256_setzero_si256, _mm256_sub_epi32, _mm256_sub_ps, _CMP_EQ_OQ,
-        _CMP_GT_OQ, _CMP_LT_OQ,
+        __m256, __m256i, _mm256_add_epi32, _mm256_add_ps, _mm256_andnot_ps, _mm256_blendv_ps,
+        _mm256_cmp_ps, _mm256_cvtepi32_ps, _mm256_loadu_si256, _mm256_mul_ps,
+        _mm256_permute2f128_ps, _mm256_permute2x128_si256, _mm256_set1_ps, _mm256_setzero_ps,
+        _mm256_setzero_si256, _mm256_sub_epi32, _CMP_LT_OQ,
     };
     let pair = |v: [f32; 4]| {
         // SAFETY: a transmute between types of 32 bytes whose every bit
@@ -348,14 +391,17 @@ fn cheapest_bin_planes_avx2(counts: &[u32], cost: &BinPlaneCosts) -> BinBests {
         unsafe { _mm256_loadu_si256(r.as_ptr().cast::<__m256i>()) }
     };
     let one = _mm256_set1_ps;
-    let (cmin, cmax, face, ring) = (
-        pair(cost.cmin),
-        pair(cost.cmax),
-        pair(cost.face),
-        pair(cost.ring),
-    );
-    let (traversal, intersect) = (one(cost.traversal), one(cost.intersect));
-    let (empty_factor, inv_area, two) = (one(cost.empty_factor), one(cost.inv_area), one(2.0));
+    let costs = Costs8 {
+        cmin: pair(cost.cmin),
+        cmax: pair(cost.cmax),
+        face: pair(cost.face),
+        ring: pair(cost.ring),
+        traversal: one(cost.traversal),
+        intersect: one(cost.intersect),
+        empty_factor: one(cost.empty_factor),
+        inv_area: one(cost.inv_area),
+    };
+    let two = one(2.0);
     let (lo_edge, step, weight) = (pair(cost.lo_edge), pair(cost.step), one(cost.weight));
     let valid = pair(
         cost.valid
@@ -400,34 +446,13 @@ fn cheapest_bin_planes_avx2(counts: &[u32], cost: &BinPlaneCosts) -> BinBests {
         let pos = _mm256_add_ps(lo_edge, _mm256_mul_ps(step, at));
         let lf = _mm256_mul_ps(_mm256_cvtepi32_ps(l), weight);
         let rf = _mm256_mul_ps(_mm256_cvtepi32_ps(r), weight);
-        let inside = _mm256_and_ps(
-            _mm256_cmp_ps::<_CMP_GT_OQ>(pos, cmin),
-            _mm256_cmp_ps::<_CMP_LT_OQ>(pos, cmax),
-        );
-        let mut ok = _mm256_and_ps(valid, inside);
-        if k + 1 >= planes {
-            // No plane in the high half: [ok's low half | nothing].
-            ok = _mm256_permute2f128_ps::<0x80>(ok, ok);
-        }
-        let empty = _mm256_or_ps(
-            _mm256_cmp_ps::<_CMP_EQ_OQ>(lf, zero),
-            _mm256_cmp_ps::<_CMP_EQ_OQ>(rf, zero),
-        );
-        // `AxisPlaneCost::cost`, operation for operation.
-        let wl = _mm256_sub_ps(pos, cmin);
-        let wr = _mm256_sub_ps(cmax, pos);
-        let al = _mm256_mul_ps(two, _mm256_add_ps(face, _mm256_mul_ps(ring, wl)));
-        let ar = _mm256_mul_ps(two, _mm256_add_ps(face, _mm256_mul_ps(ring, wr)));
-        let factor = _mm256_blendv_ps(unit, empty_factor, empty);
-        let areas = _mm256_add_ps(_mm256_mul_ps(al, lf), _mm256_mul_ps(ar, rf));
-        let c = _mm256_add_ps(
-            traversal,
-            _mm256_mul_ps(
-                _mm256_mul_ps(_mm256_mul_ps(intersect, factor), areas),
-                inv_area,
-            ),
-        );
-        let c = _mm256_blendv_ps(inf, c, ok);
+        let ok = if k + 1 < planes {
+            valid
+        } else {
+            // No plane in the high half: [valid's low half | nothing].
+            _mm256_permute2f128_ps::<0x80>(valid, valid)
+        };
+        let (c, empty) = costs.cost(pos, lf, rf, ok);
         let cheaper = _mm256_cmp_ps::<_CMP_LT_OQ>(c, any_cost);
         any_cost = _mm256_blendv_ps(any_cost, c, cheaper);
         any_at = _mm256_blendv_ps(any_at, at, cheaper);
@@ -511,6 +536,16 @@ mod tests {
         (any, full)
     }
 
+    /// A xorshift generator of numbers below its argument.
+    fn below(mut seed: u64) -> impl FnMut(u64) -> u64 {
+        move |k| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed % k
+        }
+    }
+
     /// The bin planes' cheapest, each axis by a loop over its planes in
     /// order that takes a plane only if it costs less.
     fn bins_by_loop(counts: &[u32], c: &BinPlaneCosts) -> BinBests {
@@ -561,13 +596,7 @@ mod tests {
 
     #[test]
     fn cheapest_bin_planes_are_the_loops() {
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut next = move |k: u64| {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed % k
-        };
+        let mut next = below(0x2545_f491_4f6c_dd1du64);
         let mut checked = 0;
         for trial in 0..3000 {
             let bins = 2 + next(40) as usize;
@@ -643,13 +672,7 @@ mod tests {
 
     #[test]
     fn cheapest_planes_are_the_loops() {
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = move |k: u64| {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed % k
-        };
+        let mut next = below(0x9e37_79b9_7f4a_7c15u64);
         let mut checked = 0;
         for trial in 0..3000 {
             let n = 1 + next(32) as usize;

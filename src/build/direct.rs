@@ -18,7 +18,7 @@
 use std::hint::select_unpredictable;
 
 use glam::{BVec4A, Vec3A, Vec4};
-use kdray_runtime::{cheapest_planes, count_sides, Splat8};
+use kdray_runtime::{cheapest_planes, count_sides, CheapestPlane, Splat8};
 
 use super::prims::PrimBox;
 use super::split::{lane, AxesCost, AxisCost, Best, Params, Split};
@@ -199,23 +199,8 @@ impl DirectScratch {
             &self.right_below[..boxes4],
             &axis_cost.plane_cost(),
         );
-        if let Some((any, full)) = cheapest {
-            if any.cost < best.any.cost {
-                best.any = Split {
-                    axis: A,
-                    pos: any.pos,
-                    cost: any.cost,
-                    empty: any.empty,
-                };
-            }
-            if full.cost < best.full.cost {
-                best.full = Split {
-                    axis: A,
-                    pos: full.pos,
-                    cost: full.cost,
-                    empty: false,
-                };
-            }
+        if let Some(kept) = cheapest {
+            keep_cheapest(A, kept, best);
         } else {
             let cost = AxesCost::on_axis(params, cell, inv_area, A);
             count_sides(
@@ -232,6 +217,27 @@ impl DirectScratch {
             let (lo_at_max, hi_at_max) = at_face(|x, face| x >= face, cmax);
             axis_cost.keep_better(best, cmax.next_down(), n32 - lo_at_max, hi_at_max);
         }
+    }
+}
+
+/// Keep the cheapest planes on `axis` the kernel found (the cheapest, and
+/// the cheapest with both sides full) in `best` where they cost less.
+fn keep_cheapest(axis: usize, (any, full): (CheapestPlane, CheapestPlane), best: &mut Best) {
+    if any.cost < best.any.cost {
+        best.any = Split {
+            axis,
+            pos: any.pos,
+            cost: any.cost,
+            empty: any.empty,
+        };
+    }
+    if full.cost < best.full.cost {
+        best.full = Split {
+            axis,
+            pos: full.pos,
+            cost: full.cost,
+            empty: false,
+        };
     }
 }
 
@@ -763,25 +769,9 @@ mod tests {
             let mut one = |a: usize| -> Best {
                 let mut best = Best::NONE;
                 let cost = AxisCost::new(&params, &cell, inv_area, a).plane_cost();
-                if let Some((any, full)) = cheapest_planes(&planes[..eights], &from, &below, &cost)
-                {
+                if let Some(kept) = cheapest_planes(&planes[..eights], &from, &below, &cost) {
                     kernel_ran += 1;
-                    if any.cost < best.any.cost {
-                        best.any = Split {
-                            axis: a,
-                            pos: any.pos,
-                            cost: any.cost,
-                            empty: any.empty,
-                        };
-                    }
-                    if full.cost < best.full.cost {
-                        best.full = Split {
-                            axis: a,
-                            pos: full.pos,
-                            cost: full.cost,
-                            empty: false,
-                        };
-                    }
+                    keep_cheapest(a, kept, &mut best);
                 }
                 best
             };

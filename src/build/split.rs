@@ -311,16 +311,8 @@ impl AxisCost {
     /// The cost of the plane at `pos` with `left` and `right` primitives.
     #[inline]
     pub(super) fn cost(&self, pos: f32, left: f32, right: f32) -> f32 {
-        let wl = pos - self.cmin;
-        let wr = self.cmax - pos;
-        let al = 2.0 * (self.face + self.ring * wl);
-        let ar = 2.0 * (self.face + self.ring * wr);
-        let factor = if left == 0.0 || right == 0.0 {
-            self.empty_factor
-        } else {
-            1.0
-        };
-        self.traversal + self.intersect * factor * (al * left + ar * right) * self.inv_area
+        // The formula is the runtime's, which its kernels take lane by lane.
+        self.plane_cost().cost(pos, left, right)
     }
 
     /// Keep the plane at `pos` with `left` and `right` primitives in `best`
