@@ -21,9 +21,9 @@ use glam::{BVec4A, Vec3A, Vec4};
 use kdray_runtime::{cheapest_planes, count_sides, CheapestPlane, Splat8};
 
 use super::prims::PrimBox;
-use super::split::{lane, AxesCost, AxisCost, Best, Params, Split};
+use super::split::{box_sides, lane, AxesCost, AxisCost, Best, Params, Split};
 use super::subtree::{Spawn, Subtree};
-use crate::geometry::{straddler_sides, Aabb};
+use crate::geometry::Aabb;
 use crate::kdtree::{Node, MAX_DEPTH};
 use crate::Error;
 
@@ -390,32 +390,6 @@ impl TieBest {
     }
 }
 
-/// The sides of a box (of primitive `id`) against the plane at `pos` on
-/// axis `A` of `cell`, as the splitting pass finds them: a straddler only
-/// where its triangle reaches, if `tris` (`culled` set when it reaches one
-/// side only).
-#[inline(always)]
-fn box_sides<const A: usize>(
-    b: &PrimBox,
-    id: u32,
-    cell: &Aabb,
-    pos: f32,
-    tris: Option<&[[glam::Vec3; 3]]>,
-    culled: &mut bool,
-) -> (bool, bool) {
-    let (lo, hi) = (lane::<A>(b.lo), lane::<A>(b.hi));
-    let mut left = (lo < pos) | ((lo == pos) & (hi == pos));
-    let mut right = hi > pos;
-    if left & right {
-        // A straddler goes only where its triangle reaches.
-        if let Some(tris) = tris {
-            (left, right) = straddler_sides(&tris[id as usize], cell, A, pos);
-            *culled |= !(left & right);
-        }
-    }
-    (left, right)
-}
-
 /// The children's counts of a split, the left boxes' highest top and the
 /// right boxes' lowest bottom on its axis (clipped at the plane), and
 /// whether a straddler went to one side only.
@@ -458,27 +432,25 @@ impl Tally {
     }
 }
 
-/// The sides of the `n` boxes of `slab` against the plane at `pos` on axis
-/// `A` of `cell` (see [`box_sides`]), into `sides`, and their [`Tally`].
+/// The [`Tally`] of the `n` boxes of `slab` against the plane at `pos` on
+/// axis `A` of `cell` (see [`box_sides`]), the slab left as it is.
 #[inline(always)]
-fn classify<const A: usize>(
+fn tally<const A: usize>(
     slab: &Slab,
     n: usize,
     cell: &Aabb,
     pos: f32,
     tris: Option<&[[glam::Vec3; 3]]>,
-    sides: &mut [u8; DIRECT_MAX],
 ) -> Tally {
     let mut tally = Tally::NONE;
-    for (i, b) in slab.boxes[..n].iter().enumerate() {
-        let (left, right) = box_sides::<A>(b, slab.ids[i], cell, pos, tris, &mut tally.culled);
-        sides[i] = (u8::from(left) * GOES_LEFT) | (u8::from(right) * GOES_RIGHT);
-        tally.add(lane::<A>(b.lo), lane::<A>(b.hi), pos, (left, right));
+    for (b, &id) in slab.boxes[..n].iter().zip(&slab.ids) {
+        let goes = box_sides::<A>(b, id, cell, pos, tris, &mut tally.culled);
+        tally.add(lane::<A>(b.lo), lane::<A>(b.hi), pos, goes);
     }
     tally
 }
 
-/// [`classify`], writing the children as it goes: the boxes going left to
+/// [`tally`], writing the children as it goes: the boxes going left to
 /// `left` from its start, those going right over `slab` from its start (a
 /// box is read before any write reaches it), each box as it is (see
 /// [`Slab`]).
@@ -504,11 +476,6 @@ fn classify_into<const A: usize>(
     }
     tally
 }
-
-/// A primitive goes to the left child.
-const GOES_LEFT: u8 = 1;
-/// A primitive goes to the right child.
-const GOES_RIGHT: u8 = 2;
 
 impl<S: Spawn> Subtree<'_, S> {
     /// Build the subtree of the `n` boxes written to slab 0 (see
@@ -559,48 +526,33 @@ impl<S: Spawn> Subtree<'_, S> {
         };
         let (axis, mut pos) = (split.axis, split.pos);
         // Classify, as the splitting pass does, and write the children: the
-        // left one in the next slab, the right one over this one. Unless
-        // the split might take the path's reference growth past its bound
-        // (`2 dup` above it), which makes a leaf of this slab: then the
-        // sides first, the children after.
+        // left one in the next slab, the right one over this one. Where the
+        // split might take the path's reference growth past its bound (`2
+        // dup` above it), which makes a leaf of this slab, the sides are
+        // counted first, the slab left as it is.
         let tris = self.input.tris;
         let (below, above) = direct.slabs.split_at_mut(slot + 1);
         let (slab, left_slab) = (&mut below[slot], &mut above[0]);
-        let tally = if dup * 2.0 <= params.max_duplication {
-            match axis {
-                0 => classify_into::<0>(slab, left_slab, n, &cell, pos, tris),
-                1 => classify_into::<1>(slab, left_slab, n, &cell, pos, tris),
-                _ => classify_into::<2>(slab, left_slab, n, &cell, pos, tris),
-            }
-        } else {
-            let mut sides = [0u8; DIRECT_MAX];
-            let tally = match axis {
-                0 => classify::<0>(slab, n, &cell, pos, tris, &mut sides),
-                1 => classify::<1>(slab, n, &cell, pos, tris, &mut sides),
-                _ => classify::<2>(slab, n, &cell, pos, tris, &mut sides),
+        if dup * 2.0 > params.max_duplication {
+            let counted = match axis {
+                0 => tally::<0>(slab, n, &cell, pos, tris),
+                1 => tally::<1>(slab, n, &cell, pos, tris),
+                _ => tally::<2>(slab, n, &cell, pos, tris),
             };
-            if params.grown_duplication(dup, n, tally.left + tally.right) > params.max_duplication {
+            if params.grown_duplication(dup, n, counted.left + counted.right)
+                > params.max_duplication
+            {
                 return self.direct_leaf(slot, n);
             }
-            let mut at = 0;
-            for (i, &side) in sides[..n].iter().enumerate() {
-                left_slab.boxes[at] = slab.boxes[i];
-                left_slab.from[at] = slab.from[i];
-                left_slab.ids[at] = slab.ids[i];
-                at += usize::from(side & GOES_LEFT != 0);
-            }
-            let mut at = 0;
-            for (i, &side) in sides[..n].iter().enumerate() {
-                slab.boxes[at] = slab.boxes[i];
-                slab.from[at] = slab.from[i];
-                slab.ids[at] = slab.ids[i];
-                at += usize::from(side & GOES_RIGHT != 0);
-            }
-            tally
+        }
+        let tally = match axis {
+            0 => classify_into::<0>(slab, left_slab, n, &cell, pos, tris),
+            1 => classify_into::<1>(slab, left_slab, n, &cell, pos, tris),
+            _ => classify_into::<2>(slab, left_slab, n, &cell, pos, tris),
         };
         let (nl, nr) = (tally.left, tally.right);
-        // Within the bound (children of at most twice the references cannot
-        // pass it when `2 dup` is within it).
+        // Within the bound: checked above, or children of at most twice the
+        // references cannot pass it when `2 dup` is within it.
         let child_dup = params.grown_duplication(dup, n, nl + nr);
         debug_assert!(child_dup <= params.max_duplication);
         // Move the plane into the empty space between the children, to the

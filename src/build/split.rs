@@ -639,6 +639,33 @@ pub(super) fn lane<const A: usize>(v: Vec3A) -> f32 {
     }
 }
 
+/// The sides of a box (of primitive `id`) against the plane at `pos` on
+/// axis `A` of `cell`, as every splitting pass finds them: left when it
+/// starts below the plane or lies in it, right when it ends above; a
+/// straddler only where its triangle reaches, if `tris` (`culled` set when
+/// it reaches one side only).
+#[inline(always)]
+pub(super) fn box_sides<const A: usize>(
+    b: &PrimBox,
+    id: u32,
+    cell: &Aabb,
+    pos: f32,
+    tris: Option<&[[glam::Vec3; 3]]>,
+    culled: &mut bool,
+) -> (bool, bool) {
+    let (lo, hi) = (lane::<A>(b.lo), lane::<A>(b.hi));
+    let mut left = (lo < pos) | ((lo == pos) & (hi == pos));
+    let mut right = hi > pos;
+    if left & right {
+        // A straddler goes only where its triangle reaches.
+        if let Some(tris) = tris {
+            (left, right) = straddler_sides(&tris[id as usize], cell, A, pos);
+            *culled |= !(left & right);
+        }
+    }
+    (left, right)
+}
+
 /// [`split_prims`] for a split on axis `A`.
 fn split_on<const A: usize>(
     params: &Params,
@@ -673,17 +700,7 @@ fn split_on<const A: usize>(
             }
         }
         let b = boxes[p as usize].clip(&cell_box);
-        let (lo, hi) = (lane::<A>(b.lo), lane::<A>(b.hi));
-        let mut goes_left = lo < pos || (lo == pos && hi == pos);
-        let mut goes_right = hi > pos;
-        // A straddler goes only where its triangle reaches.
-        if goes_left && goes_right {
-            if let Some(tris) = tris {
-                let tri = &tris[p as usize];
-                (goes_left, goes_right) = straddler_sides(tri, cell, axis, pos);
-                culled |= !(goes_left && goes_right);
-            }
-        }
+        let (goes_left, goes_right) = box_sides::<A>(&b, p, cell, pos, tris, &mut culled);
         if goes_left {
             // `nl <= i`: over an index already read.
             list[nl] = p;
