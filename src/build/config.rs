@@ -62,8 +62,7 @@ pub struct BuildConfig {
     /// on the right of a node does not count), down to which
     /// a worker offers the right child of each split to the task pool
     /// (default 5: with cut-offs not counted, a sixth level offered as many
-    /// children again for no shorter build on two workers, and held 12 more
-    /// bytes a triangle of copied lists on bunny-1M).
+    /// children again for no shorter build on two workers).
     pub spawn_depth: usize,
     /// Meshes with fewer triangles are built on one worker without
     /// clustering (default 20,000).

@@ -206,12 +206,12 @@ pub(crate) fn build_parallel(
             TaskKind::Regions => unreachable!("region tokens are unpacked before a block starts"),
             TaskKind::Spawned(s) => {
                 // Waits for the offering worker to finish writing the list.
-                let offers = offers.lock();
+                let mut offers = offers.lock();
                 let o = offers.slots[s as usize];
                 let span = ws.lists.alloc(o.len);
-                ws.lists
-                    .get_mut(span)
-                    .copy_from_slice(&offers.prims[o.start..o.start + o.len]);
+                ws.lists.get_mut(span).copy_from_slice(offers.list(&o));
+                offers.free(&o);
+                drop(offers);
                 (
                     o.cell,
                     o.geom,

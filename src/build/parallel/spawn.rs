@@ -2,6 +2,7 @@
 //! their index lists, the spawner a subtree hands its right children to,
 //! and how many levels of a region may offer.
 
+use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::Instant;
 
@@ -17,7 +18,7 @@ use crate::build::BuildConfig;
 use crate::geometry::Aabb;
 
 /// An offered child waiting for a worker; its index list is
-/// `Offers::prims[start..start + len]`.
+/// `Offers::list(offer)`.
 #[derive(Clone, Copy, Debug, Default)]
 pub(super) struct Offer {
     pub(super) cell: Aabb,
@@ -31,23 +32,128 @@ pub(super) struct Offer {
     pub(super) parent: u32,
 }
 
-/// The children offered in one frame. Their index lists are copies (the
-/// offering worker releases its own at once), one after another in one
-/// buffer: it needs room for what a frame offers in all, which changes
-/// little from frame to frame, where a list per slot would need room for
-/// the largest child ever offered at that slot.
+/// The room for offered lists a build over `n` primitives keeps: a quarter
+/// more than the input. The lists waiting at once are disjoint parts of the
+/// tree, within the input's references at their depth (on bunny-1M at two
+/// threads, 0.98 times the input when both regions have made their offers).
+pub(super) fn offer_room(n: usize) -> usize {
+    n.saturating_add(n / 4)
+}
+
+/// A list in the ring: where it is, and whether its task has copied it.
+#[derive(Clone, Copy, Debug)]
+struct Live {
+    start: usize,
+    len: usize,
+    taken: bool,
+}
+
+/// The children offered to other workers, waiting for one. Their index
+/// lists are copies (the offering worker releases its own at once), kept in
+/// a ring in the order offered: the task pool hands its tasks out oldest
+/// first, so the lists are taken about in the order they were written, and
+/// a list's room is free again once the worker that took it has copied it.
+/// A list the ring has no room for is refused, as the full task pool
+/// refuses one, and the offering worker builds the child itself: the same
+/// tree (the tree never depends on which offers are taken), and a room
+/// fixed by the input, which no schedule can make grow.
+///
+/// A schedule profile (`grow`) takes every offer: its lists go one after
+/// another, the buffer growing as they come, and stay to the frame's end.
 #[derive(Debug, Default)]
 pub(super) struct Offers {
-    /// Every offered list of the frame, in the order offered.
-    pub(super) prims: Vec<u32>,
+    /// The ring of lists (its whole length is the room), or a profile's
+    /// lists one after another.
+    ring: Vec<u32>,
+    /// The lists not yet freed, oldest first: with `ring` wrapped (the
+    /// newest before the oldest), free room lies between them.
+    live: VecDeque<Live>,
+    grow: bool,
     /// The offered child of each spawn slot (region, heap position).
     pub(super) slots: Vec<Offer>,
-    /// References of the children offered this frame that a full pool
-    /// refused: with `prims`, what every offer of the frame holds, which
-    /// the tree alone decides (the same nodes are offered whoever builds
-    /// them), so the room kept for `prims` does not depend on how many
-    /// offers the schedule let through.
-    pub(super) refused: usize,
+}
+
+impl Offers {
+    /// Room for the lists of a frame over `n` primitives and for `tasks`
+    /// waiting at once; a schedule profile's (`grow`) lists are all kept.
+    pub(super) fn prepare(&mut self, n: usize, tasks: usize, grow: bool) {
+        self.grow = grow;
+        self.live.clear();
+        self.live.reserve(tasks);
+        if grow {
+            self.ring.clear();
+        } else if self.ring.len() < offer_room(n) {
+            self.ring.resize(offer_room(n), 0);
+        }
+    }
+
+    /// Copy `list` in, or `None` when there is no room for it.
+    fn push(&mut self, list: &[u32]) -> Option<usize> {
+        let len = list.len();
+        if self.grow {
+            self.ring.extend_from_slice(list);
+            return Some(self.ring.len() - len);
+        }
+        let start = match (self.live.front(), self.live.back()) {
+            (Some(oldest), Some(newest)) => {
+                let (tail, head) = (oldest.start, newest.start + newest.len);
+                if tail < head {
+                    // Not wrapped: after the newest, or from the ring's start.
+                    if head + len <= self.ring.len() {
+                        head
+                    } else if len <= tail {
+                        0
+                    } else {
+                        return None;
+                    }
+                } else if head + len <= tail {
+                    head
+                } else {
+                    return None;
+                }
+            }
+            _ if len <= self.ring.len() => 0,
+            _ => return None,
+        };
+        self.ring[start..start + len].copy_from_slice(list);
+        // A list of nothing holds no room (offered children have
+        // primitives; this keeps the ring's order even so).
+        if len > 0 {
+            self.live.push_back(Live {
+                start,
+                len,
+                taken: false,
+            });
+        }
+        Some(start)
+    }
+
+    /// Drop the list just pushed, of length `len` (its task was refused).
+    fn pop_newest(&mut self, len: usize) {
+        if self.grow {
+            self.ring.truncate(self.ring.len() - len);
+        } else if len > 0 {
+            self.live.pop_back();
+        }
+    }
+
+    /// The index list of `offer`.
+    pub(super) fn list(&self, offer: &Offer) -> &[u32] {
+        &self.ring[offer.start..offer.start + offer.len]
+    }
+
+    /// Free `offer`'s list, copied by the worker that took it.
+    pub(super) fn free(&mut self, offer: &Offer) {
+        if self.grow || offer.len == 0 {
+            return;
+        }
+        if let Some(l) = self.live.iter_mut().find(|l| l.start == offer.start) {
+            l.taken = true;
+        }
+        while self.live.front().is_some_and(|l| l.taken) {
+            self.live.pop_front();
+        }
+    }
 }
 
 /// Hands right children to the task pool (or refuses, and the subtree
@@ -83,11 +189,15 @@ impl Spawn for TaskSpawner<'_> {
             id,
             kind: TaskKind::Spawned(slot as u32),
         };
-        // Queue the task, then copy its list, both under the lock the worker
-        // that takes it waits on: an offer the full pool refuses copies
-        // nothing.
+        // Copy its list, then queue the task, both under the lock the worker
+        // that takes it waits on: a list with no room is not offered, and
+        // one the full pool refuses is dropped again.
         let mut offers = self.offers.lock();
-        let taken = self.ctx.try_push(task).is_ok();
+        let start = offers.push(child.prims);
+        let taken = start.is_some() && self.ctx.try_push(task).is_ok();
+        if start.is_some() && !taken {
+            offers.pop_newest(child.prims.len());
+        }
         if let Some((log, start)) = &mut self.log {
             log.push(report::Offer {
                 at: start.elapsed(),
@@ -95,14 +205,10 @@ impl Spawn for TaskSpawner<'_> {
                 taken,
             });
         }
-        if !taken {
-            offers.refused += child.prims.len();
+        let Some(start) = start.filter(|_| taken) else {
             return false;
-        }
-        let Offers { prims, slots, .. } = &mut *offers;
-        let start = prims.len();
-        prims.extend_from_slice(child.prims);
-        slots[slot] = Offer {
+        };
+        offers.slots[slot] = Offer {
             cell: child.cell,
             geom: child.geom,
             depth: child.depth,
@@ -138,4 +244,110 @@ pub(super) fn spawn_levels(config: &BuildConfig, n: usize, regions: usize) -> us
         levels -= 1;
     }
     levels
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+
+    /// A list of `len` entries that says which it is.
+    fn list(tag: u32, len: usize) -> Vec<u32> {
+        (0..len as u32).map(|i| tag * 1000 + i).collect()
+    }
+
+    fn offer(start: usize, len: usize) -> Offer {
+        Offer {
+            start,
+            len,
+            ..Offer::default()
+        }
+    }
+
+    #[test]
+    fn ring_frees_in_order_and_wraps() {
+        let mut o = Offers::default();
+        // Room for 10 a frame of 8.
+        o.prepare(8, 16, false);
+        assert_eq!(o.ring.len(), 10);
+        let a = o.push(&list(1, 4)).unwrap();
+        let b = o.push(&list(2, 4)).unwrap();
+        assert_eq!((a, b), (0, 4));
+        // Two left at the end, none at the start: no room for three.
+        assert_eq!(o.push(&list(3, 3)), None);
+        // Freeing the newer list frees nothing while the older waits.
+        o.free(&offer(b, 4));
+        assert_eq!(o.push(&list(3, 3)), None);
+        // Then both go: the ring is empty, a list of all its room fits.
+        o.free(&offer(a, 4));
+        assert_eq!(o.push(&list(4, 10)), Some(0));
+        o.free(&offer(0, 10));
+        // A list that does not fit after the newest goes to the start once
+        // the oldest has left room there, and the lists stay as written.
+        let c = o.push(&list(5, 3)).unwrap();
+        let d = o.push(&list(6, 5)).unwrap();
+        o.free(&offer(c, 3));
+        let e = o.push(&list(7, 3)).unwrap();
+        assert_eq!((c, d, e), (0, 3, 0));
+        assert_eq!(o.list(&offer(d, 5)), &list(6, 5)[..]);
+        assert_eq!(o.list(&offer(e, 3)), &list(7, 3)[..]);
+        // Wrapped: room only between the newest and the oldest.
+        assert_eq!(o.push(&list(8, 1)), None);
+        // A refused task's list is dropped again.
+        o.free(&offer(d, 5));
+        let f = o.push(&list(9, 2)).unwrap();
+        o.pop_newest(2);
+        assert_eq!(o.push(&list(10, 2)), Some(f));
+        // A list longer than the room never fits.
+        let mut o = Offers::default();
+        o.prepare(8, 16, false);
+        assert_eq!(o.push(&list(1, 11)), None);
+    }
+
+    #[test]
+    fn ring_lists_never_overlap() {
+        // Random pushes and frees against a model of the live lists.
+        let mut rng = Rng::new(7);
+        let mut o = Offers::default();
+        o.prepare(80, 256, false);
+        let mut live: Vec<(u32, usize, usize)> = Vec::new();
+        let mut refused = 0;
+        for tag in 0..20_000u32 {
+            if !live.is_empty() && rng.below(2) == 0 {
+                // Take one of the oldest few, as workers do.
+                let k = rng.below(live.len().min(3));
+                let (t, start, len) = live.remove(k);
+                assert_eq!(o.list(&offer(start, len)), &list(t, len)[..]);
+                o.free(&offer(start, len));
+            } else {
+                let len = 1 + rng.below(40);
+                match o.push(&list(tag, len)) {
+                    Some(start) => {
+                        assert!(start + len <= o.ring.len());
+                        for &(_, s, l) in &live {
+                            assert!(start + len <= s || s + l <= start, "lists overlap");
+                        }
+                        live.push((tag, start, len));
+                    }
+                    None => refused += 1,
+                }
+            }
+        }
+        for &(t, start, len) in &live {
+            assert_eq!(o.list(&offer(start, len)), &list(t, len)[..]);
+        }
+        assert!(refused > 0 && refused < 10_000, "{refused} refused");
+    }
+
+    #[test]
+    fn profile_keeps_every_list() {
+        let mut o = Offers::default();
+        o.prepare(8, 16, true);
+        let a = o.push(&list(1, 30)).unwrap();
+        let b = o.push(&list(2, 30)).unwrap();
+        o.free(&offer(a, 30));
+        assert_eq!((a, b), (0, 30));
+        assert_eq!(o.list(&offer(a, 30)), &list(1, 30)[..]);
+        assert_eq!(o.list(&offer(b, 30)), &list(2, 30)[..]);
+    }
 }

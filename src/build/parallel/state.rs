@@ -9,7 +9,6 @@ use super::spawn::{spawn_levels, Offer, Offers};
 use super::Task;
 use crate::build::blocks::{Block, LayoutScratch, Link, Output};
 use crate::build::cluster::Clusters;
-use crate::build::memory::grow_to;
 use crate::build::report::TaskTime;
 use crate::build::subtree::{SharedChunks, Workspace};
 use crate::build::BuildConfig;
@@ -69,10 +68,8 @@ pub(crate) struct ParallelState {
     pub(super) workers: Vec<Mutex<WorkerState>>,
     /// The workers' node and leaf-reference chunks.
     pub(super) chunks: SharedChunks,
-    /// The children offered to other workers this frame.
+    /// The children offered to other workers, waiting for one.
     pub(super) offers: Mutex<Offers>,
-    /// The offered references a frame has room for.
-    pub(super) offer_room: usize,
     pub(super) tasks: Option<TaskPool<Task>>,
     pub(super) clusters: Clusters,
     pub(super) bins: Vec<u32>,
@@ -105,11 +102,12 @@ impl ParallelState {
         self.recycle(config, n)?;
         let per_region = 1usize << (spawn_levels(config, n, regions) + 1);
         let slots = regions * per_region;
+        let max_tasks = regions + slots;
         let offers = self.offers.get_mut();
         if offers.slots.len() < slots {
             offers.slots.resize(slots, Offer::default());
         }
-        let max_tasks = regions + slots;
+        offers.prepare(n, max_tasks, take_every_offer);
         // A schedule profile's pool holds every task a frame can make.
         let capacity = if take_every_offer {
             max_tasks
@@ -174,14 +172,6 @@ impl ParallelState {
             w.get_mut()
                 .ws
                 .reset(config.bins, config.sweep_threshold, stack_peak)?;
-        }
-        let offers = self.offers.get_mut();
-        let offered = offers.prims.len() + offers.refused;
-        offers.prims.clear();
-        offers.refused = 0;
-        if let Some(room) = grow_to(self.offer_room, offered) {
-            offers.prims.reserve_exact(room);
-            self.offer_room = room;
         }
         Ok(())
     }
