@@ -91,13 +91,14 @@ pub(super) fn grow_to(have: usize, need: usize) -> Option<usize> {
 }
 
 /// Make room in one of a tree's arrays for `need` elements (before it is
-/// filled): exactly that in a fresh array (no capacity: a one-off build),
-/// and in one being rebuilt the room `kept` that the builder keeps for its
-/// own nodes or references (see [`grow_to`]), or half again as much as
-/// `need` if that passes it. A rebuild within the builder's room then
-/// allocates nothing in the tree either.
+/// filled): exactly that in a fresh array (room for one element at most:
+/// the empty tree's root leaf, a one-off build), and in one being rebuilt
+/// the room `kept` that the builder keeps for its own nodes or references
+/// (see [`grow_to`]), or half again as much as `need` if that passes it. A
+/// rebuild within the builder's room then allocates nothing in the tree
+/// either; the second frame of a tree grows it to that room once.
 pub(super) fn reserve_in_tree<T>(v: &mut Vec<T>, need: usize, kept: usize) {
-    let room = if v.capacity() == 0 {
+    let room = if v.capacity() <= 1 {
         need
     } else {
         grow_to(kept, need).unwrap_or(kept)
