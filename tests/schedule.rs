@@ -96,7 +96,7 @@ fn a_reported_build_is_the_plain_build() {
         assert_eq!(r.prims, mesh.len());
         let names: Vec<&str> = r.phases.iter().map(|p| p.name).collect();
         let want: &[&str] = if threads == 1 {
-            &["triangles", "bounds", "build", "copy", "recycle"]
+            &["triangles", "bounds", "build", "copy"]
         } else {
             &[
                 "triangles",
@@ -106,7 +106,6 @@ fn a_reported_build_is_the_plain_build() {
                 "plan",
                 "subtrees",
                 "merge",
-                "recycle",
             ]
         };
         assert_eq!(names, want, "{what}");

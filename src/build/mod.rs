@@ -91,10 +91,10 @@ impl SerialMemory {
         SerialMemory { chunks, ws }
     }
 
-    /// Forget a frame, keeping its memory, and grow the memory where the
-    /// frame passed the room kept: as soon as the frame's tree is out, so
-    /// the frame that needed more pays for the growth (see
-    /// `Workspace::reset`).
+    /// Forget the last frame, keeping its memory, and grow the memory where
+    /// that frame passed the room kept (see `Workspace::reset`): when the
+    /// next frame starts, so a one-off build keeps no room it will not use
+    /// (see `ParallelState::recycle`).
     fn recycle(&mut self, params: &Params) -> Result<(), Error> {
         self.chunks.prepare(self.ws.made(), 1)?;
         let peak = self.ws.stack_peak();
@@ -556,8 +556,8 @@ fn build_node_tree(
         return Ok(());
     }
     let params = Params::new(config, n);
-    // Done after every frame that ends well: nothing to do here unless the
-    // last one failed.
+    // The last frame's memory, kept and grown where that frame passed the
+    // room kept.
     memory.recycle(&params)?;
     let SerialMemory { chunks, ws } = &mut *memory;
     let ws_bytes = ws.capacity_bytes();
@@ -616,7 +616,5 @@ fn build_node_tree(
         out.prim_indices.extend_from_slice(chunk);
     }
     lap(&mut clock, "copy", report::PhaseKind::Serial);
-    memory.recycle(&params)?;
-    lap(&mut clock, "recycle", report::PhaseKind::Serial);
     Ok(())
 }

@@ -22,11 +22,13 @@ pub enum PhaseKind {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Phase {
     /// What it does: `triangles` (copy the mesh's triangles into the tree),
-    /// `bounds` (the primitives' boxes), `cluster` (the clustering's bins),
-    /// `plan` (the clustering planes, the top levels, the workers' memory),
-    /// `subtrees` (the tasks), `merge` (lay the blocks out in one tree),
-    /// `recycle` (keep the frame's memory for the next), and on one thread
-    /// `build` (the whole tree as one task) and `copy` (into the tree).
+    /// `bounds` (the primitives' boxes), `prepare` (the last frame's memory
+    /// kept, and grown where that frame passed its room), `cluster` (the
+    /// clustering's bins), `plan` (the clustering planes, the top levels,
+    /// the workers' memory), `subtrees` (the tasks), `merge` (lay the
+    /// blocks out in one tree), and on one thread `build` (the whole tree
+    /// as one task, after the last frame's memory is kept) and `copy`
+    /// (into the tree).
     pub name: &'static str,
     /// How it runs.
     pub kind: PhaseKind,

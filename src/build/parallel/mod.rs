@@ -290,8 +290,6 @@ pub(crate) fn build_parallel(
     lap(&mut clock, "subtrees", PhaseKind::Tasks);
     merge(state, next_id.into_inner() as usize, scene, meter, n, out)?;
     lap(&mut clock, "merge", PhaseKind::Serial);
-    state.recycle(config, n)?;
-    lap(&mut clock, "recycle", PhaseKind::Serial);
     if let Some(c) = clock {
         let r = &mut c.report;
         r.threads = pool.threads();

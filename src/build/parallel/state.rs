@@ -97,8 +97,8 @@ impl ParallelState {
             self.workers
                 .resize_with(threads, || Mutex::new(WorkerState::new(chunks.workspace())));
         }
-        // Done after every frame that ends well: nothing to do here unless
-        // the last one failed.
+        // The last frame's memory, kept and grown where that frame passed
+        // the room kept.
         self.recycle(config, n)?;
         let per_region = 1usize << (spawn_levels(config, n, regions) + 1);
         let slots = regions * per_region;
@@ -143,11 +143,13 @@ impl ParallelState {
         Ok(())
     }
 
-    /// Forget a frame of `n` primitives, keeping its memory, and grow the
-    /// memory where the frame passed the room kept (see `grow_to`). Called
-    /// as soon as a frame's tree is out, so the frame that needed more pays
-    /// for the growth and the next one, if it needs no more, allocates
-    /// nothing.
+    /// Forget the last frame, keeping its memory, and grow the memory where
+    /// that frame passed the room kept (see `grow_to`), for a frame of `n`
+    /// primitives. Called when the next frame starts, not when a frame
+    /// ends: a one-off build keeps no room for a rebuild that may never
+    /// come (on bunny-1M at two threads that room was 7 bytes a triangle
+    /// of node and reference chunks), and the frame after one that needed
+    /// more pays for the growth, once.
     pub(super) fn recycle(&mut self, config: &BuildConfig, n: usize) -> Result<(), Error> {
         // What the frame made in all, and the most index lists any worker
         // held at once: any worker may get the largest task.
