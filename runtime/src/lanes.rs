@@ -2,6 +2,56 @@
 //! compile to one instruction (Rust's float-to-integer casts saturate, a
 //! compare and a select a lane).
 
+/// The lower and upper corner of a triangle's box, each lane the least
+/// (greatest) of the three corners' coordinates on its axis; the fourth
+/// lane holds no coordinate (`Vec3A` ignores it). Lane by lane the values
+/// of `Vec3::min` and `Vec3::max` for finite corners (for a NaN
+/// coordinate the lane is one of the operands; the mesh types reject
+/// non-finite vertices). On x86_64 the corners are three 16-byte loads
+/// inside the triangle's 36 bytes (the last from its byte 20, shuffled
+/// down), where widening each `Vec3` takes a shuffle or two.
+///
+/// ```
+/// use glam::Vec3;
+/// let t = [Vec3::new(1.0, 5.0, -2.0), Vec3::new(0.0, 6.0, 3.0), Vec3::new(2.0, 4.0, 1.0)];
+/// let (lo, hi) = kdray_runtime::triangle_bounds(&t);
+/// assert_eq!((Vec3::from(lo), Vec3::from(hi)), (Vec3::new(0.0, 4.0, -2.0), Vec3::new(2.0, 6.0, 3.0)));
+/// ```
+#[inline(always)]
+pub fn triangle_bounds(t: &[glam::Vec3; 3]) -> (glam::Vec3A, glam::Vec3A) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{__m128, _mm_loadu_ps, _mm_max_ps, _mm_min_ps, _mm_shuffle_ps};
+        const { assert!(std::mem::size_of::<[glam::Vec3; 3]>() == 36) };
+        let p = t.as_ptr().cast::<f32>();
+        // SAFETY: `glam::Vec3` is `repr(C)` with three `f32` fields, and
+        // arrays have no padding (the size is checked above), so `t` is 9
+        // contiguous `f32` and the loads of floats 0..4, 3..7 and 5..9 stay
+        // inside it; unaligned loads need no alignment, and SSE2 is in the
+        // x86_64 baseline. `Vec3A` is an SSE register on x86_64, so the
+        // transmutes are between 16-byte types whose every bit pattern is
+        // valid.
+        unsafe {
+            let a = _mm_loadu_ps(p);
+            let b = _mm_loadu_ps(p.add(3));
+            let c = _mm_loadu_ps(p.add(5));
+            // Floats 6, 7, 8 (the last corner) into lanes 0, 1, 2.
+            let c = _mm_shuffle_ps::<0b11_11_10_01>(c, c);
+            let lo = _mm_min_ps(_mm_min_ps(a, b), c);
+            let hi = _mm_max_ps(_mm_max_ps(a, b), c);
+            (
+                std::mem::transmute::<__m128, glam::Vec3A>(lo),
+                std::mem::transmute::<__m128, glam::Vec3A>(hi),
+            )
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let [a, b, c] = t.map(glam::Vec3A::from);
+        (a.min(b).min(c), a.max(b).max(c))
+    }
+}
+
 /// Each lane of `v` truncated toward zero, for lanes in `[0, 2^31)`: the
 /// cast `x as u32` of each, in one SSE2 instruction on x86_64. A lane
 /// outside that range (negative, NaN, too large) gives an unspecified

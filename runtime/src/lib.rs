@@ -24,7 +24,9 @@
 //!   [`count_sides`] (a node's candidate planes against its boxes),
 //!   [`cheapest_planes`] (those counts costed by the surface-area
 //!   heuristic, the cheapest plane kept), [`cheapest_bin_planes`] (the same
-//!   over min-max bins), [`truncate4`].
+//!   over min-max bins), [`truncate4`], [`triangle_bounds`] (a triangle's
+//!   box in three loads, for the passes that read a mesh's boxes from its
+//!   triangles).
 //!
 //! A fork-join sum over a binary tree of ranges, and a data-parallel sum:
 //!
@@ -82,7 +84,7 @@ mod tasks;
 pub use arena::{ChunkPool, ChunkReserve, ChunkStack, Span};
 pub use counting::CountingAllocator;
 pub use error::Error;
-pub use lanes::{count_sides, truncate4, truncate4_shl, Splat8};
+pub use lanes::{count_sides, triangle_bounds, truncate4, truncate4_shl, Splat8};
 pub use planes::{
     cheapest_bin_planes, cheapest_planes, AxisPlaneCost, BinBests, BinPlaneCosts, CheapestPlane,
 };

@@ -11,9 +11,9 @@
 //! floor(log10 N))`, and scales the counts back.
 
 use glam::{BVec4A, Vec3A, Vec4};
-use kdray_runtime::{cheapest_bin_planes, prefetch, truncate4_shl};
+use kdray_runtime::{cheapest_bin_planes, truncate4_shl};
 
-use super::prims::{PrimBox, PrimBoxes, PREFETCH_AHEAD};
+use super::prims::{with_source, BoxSource, Boxes, PREFETCH_AHEAD};
 use super::split::{AxesCost, AxisCost, Best, LaneBest, Params};
 use crate::geometry::Aabb;
 
@@ -39,10 +39,10 @@ struct FaceCounts {
 impl FaceCounts {
     /// The counts for the face at `face` on axis `a`, the upper one when
     /// `upper`.
-    fn of(boxes: &[PrimBox], prims: &[u32], a: usize, face: f32, upper: bool) -> FaceCounts {
+    fn of(boxes: Boxes<'_>, prims: &[u32], a: usize, face: f32, upper: bool) -> FaceCounts {
         let (mut reaching, mut lying) = (0, 0);
         for &p in prims {
-            let b = &boxes[p as usize];
+            let b = &boxes.get(p as usize);
             let (l, h) = (b.lo[a], b.hi[a]);
             let (reach, lie) = if upper {
                 (h >= face, l >= face)
@@ -79,30 +79,29 @@ const _: () = assert!(BIN_COUNTERS.is_power_of_two());
 /// whose child has both, can cost the child's planes from them again.
 pub(super) fn bin_prims(
     params: &Params,
-    boxes: &PrimBoxes,
+    boxes: Boxes<'_>,
     prims: &[u32],
     geom: &Aabb,
     counts: &mut [u32],
 ) -> Binned {
     // The paper's 32 bins with the count known to the compiler: the
     // counters' indices need no bounds checks.
-    if params.bins == 32 {
-        bin_with::<32>(params, boxes, prims, geom, counts)
+    with_source!(boxes, |b| if params.bins == 32 {
+        bin_with::<32>(params, b, prims, geom, counts)
     } else {
-        bin_with::<0>(params, boxes, prims, geom, counts)
-    }
+        bin_with::<0>(params, b, prims, geom, counts)
+    })
 }
 
 /// [`bin_prims`] with `B` bins, or `params.bins` when `B` is 0.
 #[inline(always)]
 fn bin_with<const B: usize>(
     params: &Params,
-    boxes: &PrimBoxes,
+    boxes: impl BoxSource,
     prims: &[u32],
     geom: &Aabb,
     counts: &mut [u32],
 ) -> Binned {
-    let boxes = boxes.as_slice();
     let bins = if B > 0 { B } else { params.bins };
     let counts = &mut counts[..BIN_COUNTERS * bins];
     counts.fill(0);
@@ -148,9 +147,9 @@ fn bin_with<const B: usize>(
     let ahead = PREFETCH_AHEAD * stride;
     for (i, &p) in prims.iter().enumerate().step_by(stride) {
         if let Some(&q) = prims.get(i + ahead) {
-            prefetch(&boxes[q as usize]);
+            boxes.prefetch(q as usize);
         }
-        let b = &boxes[p as usize];
+        let b = &boxes.get(p as usize);
         binned += 1;
         let (lo, hi) = (first_counter(b.lo), first_counter(b.hi));
         // A bin's row: min-bins on x, y, z at 0..3, max-bins at 4..7.
@@ -181,7 +180,7 @@ fn bin_with<const B: usize>(
 /// on each axis what offering its planes one by one keeps.
 pub(super) fn best_of_bins(
     params: &Params,
-    boxes: &PrimBoxes,
+    boxes: Boxes<'_>,
     prims: &[u32],
     cell: &Aabb,
     geom: &Aabb,
@@ -197,7 +196,7 @@ pub(super) fn best_of_bins(
 #[inline(always)]
 fn best_of_bins_by(
     params: &Params,
-    boxes: &PrimBoxes,
+    boxes: Boxes<'_>,
     prims: &[u32],
     cell: &Aabb,
     geom: &Aabb,
@@ -205,7 +204,6 @@ fn best_of_bins_by(
     binned: &Binned,
     kernel: bool,
 ) -> Best {
-    let boxes = boxes.as_slice();
     let bins = params.bins;
     let n = prims.len();
     // Whether any binned box lies in a face of the cell (for the planes
@@ -320,6 +318,7 @@ fn bin_boundaries(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::build::prims::PrimBoxes;
     use crate::build::BuildConfig;
     use glam::Vec3;
 
@@ -336,7 +335,7 @@ mod tests {
     /// order: the reference the lanes are checked against.
     fn best_plane_by_plane(
         params: &Params,
-        boxes: &PrimBoxes,
+        boxes: Boxes<'_>,
         prims: &[u32],
         cell: &Aabb,
         geom: &Aabb,
@@ -355,12 +354,12 @@ mod tests {
             cost.keep(&mut best, lo_edge, left_at_min as f32, right_at_min as f32);
             cost.keep(&mut best, hi_edge, n as f32, 0.0);
             if binned.min_top[a] <= cell.min[a] {
-                let f = FaceCounts::of(boxes.as_slice(), prims, a, cell.min[a], false);
+                let f = FaceCounts::of(boxes, prims, a, cell.min[a], false);
                 let (l, r) = (f.reaching as f32, (n - f.lying) as f32);
                 cost.keep(&mut best, cell.min[a].next_up(), l, r);
             }
             if binned.max_bottom[a] >= cell.max[a] {
-                let f = FaceCounts::of(boxes.as_slice(), prims, a, cell.max[a], true);
+                let f = FaceCounts::of(boxes, prims, a, cell.max[a], true);
                 let (l, r) = ((n - f.lying) as f32, f.reaching as f32);
                 cost.keep(&mut best, cell.max[a].next_down(), l, r);
             }
@@ -422,14 +421,15 @@ mod tests {
                 g.union(Aabb::new(b.min.max(cell.min), b.max.min(cell.max)))
             });
             let mut counts = vec![0u32; BIN_COUNTERS * params.bins];
-            let binned = bin_prims(&params, &boxes, &prims, &geom, &mut counts);
-            let lanes = best_of_bins(&params, &boxes, &prims, &cell, &geom, &counts, &binned);
+            let boxes = Boxes::Stored(boxes.as_slice());
+            let binned = bin_prims(&params, boxes, &prims, &geom, &mut counts);
+            let lanes = best_of_bins(&params, boxes, &prims, &cell, &geom, &counts, &binned);
             let one_by_one =
-                best_plane_by_plane(&params, &boxes, &prims, &cell, &geom, &counts, &binned);
+                best_plane_by_plane(&params, boxes, &prims, &cell, &geom, &counts, &binned);
             assert_eq!(lanes, one_by_one, "trial {trial}");
             // The four-lane path, which runs where the CPU has no AVX2.
             let fours = best_of_bins_by(
-                &params, &boxes, &prims, &cell, &geom, &counts, &binned, false,
+                &params, boxes, &prims, &cell, &geom, &counts, &binned, false,
             );
             assert_eq!(fours, one_by_one, "trial {trial}, four lanes");
             splits += usize::from(lanes.full.is_valid());

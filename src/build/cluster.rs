@@ -15,7 +15,7 @@
 //! task pool evens out regions of unequal size. The slabs' splits become
 //! the top levels of the final tree.
 
-use super::prims::PrimBoxes;
+use super::prims::{with_source, BoxSource, Boxes};
 use crate::geometry::Aabb;
 
 /// The clustering of one frame: the axis, and the plane positions between
@@ -71,7 +71,18 @@ pub(super) const fn counters(bins: usize) -> usize {
 /// min-bins at `2 a * bins`, its max-bins right after). Empty boxes are
 /// left out; every other box's min-bin is at most its max-bin.
 pub(super) fn bin_slice(
-    boxes: &PrimBoxes,
+    boxes: Boxes<'_>,
+    range: std::ops::Range<usize>,
+    scene: &Aabb,
+    counts: &mut [u32],
+) {
+    with_source!(boxes, |b| bin_slice_of(b, range, scene, counts))
+}
+
+/// [`bin_slice`] over one source of boxes.
+#[inline(always)]
+fn bin_slice_of(
+    boxes: impl BoxSource,
     range: std::ops::Range<usize>,
     scene: &Aabb,
     counts: &mut [u32],
@@ -93,7 +104,8 @@ pub(super) fn bin_slice(
         kdray_runtime::truncate4(b.extend(0.0).to_array()).map(|i| i as usize)
     };
     let rows: &mut [u32] = &mut counts[..6 * bins];
-    for b in &boxes.as_slice()[range] {
+    for i in range {
+        let b = &boxes.get(i);
         // An empty box is in no region (its bins would be upside down).
         if b.is_empty() {
             continue;
@@ -250,13 +262,19 @@ pub(super) fn choose_planes(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::build::prims::PrimBoxes;
     use glam::Vec3;
 
     /// Boxes from corners, binned into `bins` bins an axis.
     fn binned(boxes: &mut PrimBoxes, corners: &[(Vec3, Vec3)], bins: usize) -> (Aabb, Vec<u32>) {
         let scene = boxes.fill(corners.len(), |i| Aabb::new(corners[i].0, corners[i].1));
         let mut counts = vec![0u32; counters(bins)];
-        bin_slice(boxes, 0..corners.len(), &scene, &mut counts);
+        bin_slice(
+            Boxes::Stored(boxes.as_slice()),
+            0..corners.len(),
+            &scene,
+            &mut counts,
+        );
         (scene, counts)
     }
 
@@ -349,7 +367,7 @@ mod tests {
             }
         });
         let mut counts = vec![0u32; counters(8)];
-        bin_slice(&boxes, 0..10, &scene, &mut counts);
+        bin_slice(Boxes::Stored(boxes.as_slice()), 0..10, &scene, &mut counts);
         for row in counts.chunks_exact(8) {
             assert_eq!(row.iter().sum::<u32>(), 5);
         }

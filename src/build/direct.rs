@@ -593,7 +593,7 @@ impl<S: Spawn> Subtree<'_, S> {
 mod tests {
     use super::*;
     use crate::build::memory::MemoryMeter;
-    use crate::build::prims::{Input, PrimBoxes};
+    use crate::build::prims::Input;
     use crate::build::subtree::{NoSpawn, Workspace};
     use crate::build::BuildConfig;
     use glam::Vec3;
@@ -613,8 +613,6 @@ mod tests {
         };
         let mut params = Params::new(&config, tris.len());
         params.direct_max = direct_max;
-        let mut boxes = PrimBoxes::default();
-        boxes.fill(tris.len(), |i| Aabb::of_triangle(&tris[i]));
         let mut ws = Workspace::default();
         ws.reset(config.bins, sweep_threshold, [tris.len(), 6 * tris.len()])
             .unwrap();
@@ -625,10 +623,7 @@ mod tests {
         let meter = MemoryMeter::new(None);
         let mut sub = Subtree {
             params: &params,
-            input: Input {
-                boxes: &boxes,
-                tris: Some(tris),
-            },
+            input: Input::triangles(tris),
             ws: &mut ws,
             spawn: NoSpawn,
             node_base: 0,

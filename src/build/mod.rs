@@ -44,7 +44,7 @@ use crate::geometry::{Aabb, Mesh};
 use crate::kdtree::{KdTree, NodeTree};
 use crate::Error;
 use memory::{reserve_in_tree, Charged, MemoryMeter};
-use prims::{Input, PrimBoxes};
+use prims::{with_source, BoxSource, Input, PrimBox, PrimBoxes};
 use report::{lap, Clock};
 use split::{Geom, Params};
 use subtree::{NoSpawn, SharedChunks, Subtree, Workspace};
@@ -361,9 +361,9 @@ impl Builder {
         out: &mut NodeTree,
         mut clock: Option<&mut Clock>,
     ) -> Result<(), Error> {
-        let (n, tris) = (source.len(), source.triangles());
+        let n = source.len();
         let pool = self.parallel_pool(state, n)?;
-        let scene = source.fill_boxes(pool.as_deref(), &mut state.boxes);
+        let (scene, input) = source.boxes(pool.as_deref(), &mut state.boxes);
         match pool {
             // Every stage on the workers: bounds, clustering, subtrees, merge.
             Some(pool) => {
@@ -376,10 +376,7 @@ impl Builder {
                     &pool,
                     &self.config,
                     plan,
-                    Input {
-                        boxes: &state.boxes,
-                        tris,
-                    },
+                    input,
                     scene,
                     &mut state.parallel,
                     meter,
@@ -393,10 +390,6 @@ impl Builder {
                 let serial = state
                     .serial
                     .get_or_insert_with(|| Box::new(SerialMemory::new()));
-                let input = Input {
-                    boxes: &state.boxes,
-                    tris,
-                };
                 build_node_tree(&self.config, input, scene, serial, meter, out, clock)
             }
         }
@@ -494,40 +487,63 @@ impl Source<'_> {
         }
     }
 
-    /// The triangles, for a mesh.
-    fn triangles(&self) -> Option<&[[Vec3; 3]]> {
-        match *self {
-            Source::Boxes { .. } => None,
-            Source::Triangles(tris) => Some(tris),
-        }
-    }
-
-    /// Fill `boxes` with every primitive's box, on `pool`'s workers if
-    /// given; returns the scene box. A mesh's boxes come from its triangles
-    /// with the box function inlined, not called through a `dyn` each.
-    fn fill_boxes(self, pool: Option<&WorkerPool>, boxes: &mut PrimBoxes) -> Aabb {
-        #[inline(always)]
-        fn fill(
-            pool: Option<&WorkerPool>,
-            n: usize,
-            bounds: impl Fn(usize) -> Aabb + Sync,
-            boxes: &mut PrimBoxes,
-        ) -> Aabb {
-            match pool {
-                Some(pool) => parallel::parallel_bounds(pool, n, bounds, boxes),
-                None => boxes.fill(n, bounds),
+    /// The boxes of every primitive as the build reads them, and the scene
+    /// box, on `pool`'s workers if given: a mesh's boxes are its triangles'
+    /// (made as they are read, so only the scene box is found here), other
+    /// primitives' boxes are filled into `stored` (with the box function
+    /// inlined, not called through a `dyn` each).
+    fn boxes<'s>(self, pool: Option<&WorkerPool>, stored: &'s mut PrimBoxes) -> (Aabb, Input<'s>)
+    where
+        Self: 's,
+    {
+        match self {
+            Source::Boxes { n, bounds } => {
+                let scene = match pool {
+                    Some(pool) => parallel::parallel_bounds(pool, n, bounds, stored),
+                    None => stored.fill(n, bounds),
+                };
+                (scene, Input::stored(stored))
+            }
+            Source::Triangles(tris) => {
+                let scene = match pool {
+                    Some(pool) => parallel::parallel_scene_box(pool, tris),
+                    None => scene_box(tris),
+                };
+                (scene, Input::triangles(tris))
             }
         }
-        match self {
-            Source::Boxes { n, bounds } => fill(pool, n, bounds, boxes),
-            Source::Triangles(tris) => fill(
-                pool,
-                tris.len(),
-                move |i| Aabb::of_triangle(&tris[i]),
-                boxes,
-            ),
+    }
+}
+
+/// The scene box of a mesh's triangles: the union of their boxes (none is
+/// empty: the mesh types reject non-finite vertices).
+pub(crate) fn scene_box(tris: &[[Vec3; 3]]) -> Aabb {
+    let (lo, hi) = tris.iter().fold(
+        (glam::Vec3A::INFINITY, glam::Vec3A::NEG_INFINITY),
+        |(lo, hi), t| {
+            let b = PrimBox::of_triangle(t);
+            (lo.min(b.lo), hi.max(b.hi))
+        },
+    );
+    if tris.is_empty() {
+        Aabb::EMPTY
+    } else {
+        Aabb::new(lo.into(), hi.into())
+    }
+}
+
+/// Write the primitives among the first `n` of `boxes` whose box is not
+/// empty to `list`, in order; returns how many.
+#[inline(always)]
+fn live_prims(boxes: impl BoxSource, n: usize, list: &mut [u32]) -> usize {
+    let mut live = 0;
+    for i in 0..n {
+        if !boxes.get(i).is_empty() {
+            list[live] = i as u32;
+            live += 1;
         }
     }
+    live
 }
 
 /// Build the node tree over `input` on one worker into `out`.
@@ -563,13 +579,8 @@ fn build_node_tree(
     let ws_bytes = ws.capacity_bytes();
     // Every primitive but those with an empty box, which no node refers to.
     let mut root = ws.lists.alloc(n);
-    let mut live = 0;
-    for (i, b) in input.boxes.as_slice().iter().enumerate() {
-        if !b.is_empty() {
-            ws.lists.get_mut(root)[live] = i as u32;
-            live += 1;
-        }
-    }
+    let list = ws.lists.get_mut(root);
+    let live = with_source!(input.boxes, |b| live_prims(b, n, list));
     ws.lists.shrink(&mut root, live);
     let mut sub = Subtree {
         params: &params,

@@ -141,13 +141,13 @@ impl<S: Spawn> Subtree<'_, S> {
         dup: f32,
     ) -> Result<(), Error> {
         let n = span.len();
-        let boxes = self.input.boxes.as_slice();
+        let boxes = self.input.boxes;
         let cell_box = PrimBox::from(cell);
         if n <= self.params.direct_max {
             let Workspace { lists, direct, .. } = &mut *self.ws;
             let mut root = direct.root();
             for &p in lists.get(span) {
-                root.push(p, boxes[p as usize].clip(&cell_box));
+                root.push(p, boxes.get(p as usize).clip(&cell_box));
             }
             return self.direct_root(cell, n, depth, dup);
         }
@@ -168,7 +168,7 @@ impl<S: Spawn> Subtree<'_, S> {
             let start = at;
             let mut out = Writer { buf, at };
             for (local, &p) in small.ids.iter().enumerate() {
-                let b = boxes[p as usize].clip(&cell_box);
+                let b = boxes.get(p as usize).clip(&cell_box);
                 push_box_events(&mut out, b.lo[a], b.hi[a], local as u32);
             }
             at = out.at;

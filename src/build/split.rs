@@ -12,10 +12,9 @@
 //! references it, which is what exact traversal needs.
 
 use glam::{BVec3A, BVec4A, Vec3A, Vec4};
-use kdray_runtime::prefetch;
 
 use super::config::BuildConfig;
-use super::prims::{Input, PrimBox, PREFETCH_AHEAD};
+use super::prims::{with_source, BoxSource, Input, PrimBox, PREFETCH_AHEAD};
 use crate::geometry::{straddler_sides, Aabb, CostModel};
 
 /// A candidate plane and its SAH cost. An invalid split has infinite cost.
@@ -620,13 +619,14 @@ pub(super) fn split_prims(
     right_out: &mut [u32],
 ) -> Partition {
     // One pass for each axis: the box's coordinate on it is then one lane
-    // read, where an index by a run-time axis goes through memory.
-    let pass = match split.axis {
-        0 => split_on::<0>,
-        1 => split_on::<1>,
-        _ => split_on::<2>,
-    };
-    pass(params, input, list, cell, split, right_out)
+    // read, where an index by a run-time axis goes through memory. And one
+    // for each source of the boxes.
+    let tris = input.tris;
+    with_source!(input.boxes, |boxes| match split.axis {
+        0 => split_on::<0>(params, boxes, tris, list, cell, split, right_out),
+        1 => split_on::<1>(params, boxes, tris, list, cell, split, right_out),
+        _ => split_on::<2>(params, boxes, tris, list, cell, split, right_out),
+    })
 }
 
 /// Lane `A` of `v`.
@@ -666,10 +666,12 @@ pub(super) fn box_sides<const A: usize>(
     (left, right)
 }
 
-/// [`split_prims`] for a split on axis `A`.
+/// [`split_prims`] for a split on axis `A`, with the boxes from `boxes`
+/// and, for a mesh, the triangles `tris` (the same array as `boxes` then).
 fn split_on<const A: usize>(
     params: &Params,
-    input: Input<'_>,
+    boxes: impl BoxSource,
+    tris: Option<&[[glam::Vec3; 3]]>,
     list: &mut [u32],
     cell: &Aabb,
     split: Split,
@@ -677,7 +679,6 @@ fn split_on<const A: usize>(
 ) -> Partition {
     let (axis, pos) = (A, split.pos);
     let (left_cell, right_cell) = cell.split(axis, pos);
-    let (boxes, tris) = (input.boxes.as_slice(), input.tris);
     let (cell_box, left_box, right_box) = (
         PrimBox::from(*cell),
         PrimBox::from(left_cell),
@@ -692,14 +693,12 @@ fn split_on<const A: usize>(
     for i in 0..list.len() {
         let p = list[i];
         if let Some(&q) = list.get(i + PREFETCH_AHEAD) {
-            prefetch(&boxes[q as usize]);
-            // And its triangle, read if its box straddles the plane: an
-            // unasked-for load there was a fifth of this pass on bunny-1M.
-            if let Some(tris) = tris {
-                prefetch(&tris[q as usize]);
-            }
+            // A mesh's box is its triangle, which a straddler's sides read
+            // too: asked for with the box, it was a fifth of this pass on
+            // bunny-1M when it was loaded unasked.
+            boxes.prefetch(q as usize);
         }
-        let b = boxes[p as usize].clip(&cell_box);
+        let b = boxes.get(p as usize).clip(&cell_box);
         let (goes_left, goes_right) = box_sides::<A>(&b, p, cell, pos, tris, &mut culled);
         if goes_left {
             // `nl <= i`: over an index already read.

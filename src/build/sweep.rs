@@ -2,7 +2,7 @@
 //! the cell is a candidate, evaluated by a sweep over sorted bounds, so a
 //! node of `n` primitives costs `O(n log n)` per axis.
 
-use super::prims::PrimBoxes;
+use super::prims::Boxes;
 use super::split::{AxisCost, Best, Params};
 use crate::geometry::Aabb;
 
@@ -113,7 +113,7 @@ impl SweepScratch {
 /// it, `right` those ending after it.
 pub(super) fn find_split_sweep(
     params: &Params,
-    boxes: &PrimBoxes,
+    boxes: Boxes<'_>,
     prims: &[u32],
     cell: &Aabb,
     scratch: &mut SweepScratch,
@@ -122,13 +122,12 @@ pub(super) fn find_split_sweep(
     let inv_area = 1.0 / cell.surface_area();
     let mut best = Best::NONE;
     let events = &mut scratch.events;
-    let boxes = boxes.as_slice();
     for a in 0..3 {
         let (cmin, cmax) = (cell.min[a], cell.max[a]);
         // The clipped boxes' events on this axis.
         events.clear();
         for (local, &p) in prims.iter().enumerate() {
-            let b = &boxes[p as usize];
+            let b = boxes.get(p as usize);
             push_box_events(events, b.lo[a].max(cmin), b.hi[a].min(cmax), local as u32);
         }
         events.sort_unstable();
@@ -190,7 +189,7 @@ pub(super) fn sweep_axis(
 /// The exact best split by brute force, `O(n^2)` per axis: the reference
 /// the sweep is tested against.
 #[cfg(test)]
-fn find_split_sweep_brute(params: &Params, boxes: &PrimBoxes, prims: &[u32], cell: &Aabb) -> Best {
+fn find_split_sweep_brute(params: &Params, boxes: Boxes<'_>, prims: &[u32], cell: &Aabb) -> Best {
     let inv_area = 1.0 / cell.surface_area();
     let mut best = Best::NONE;
     for a in 0..3 {
@@ -244,6 +243,7 @@ fn find_split_sweep_brute(params: &Params, boxes: &PrimBoxes, prims: &[u32], cel
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::build::prims::PrimBoxes;
     use crate::build::BuildConfig;
     use glam::Vec3;
 
@@ -315,8 +315,9 @@ mod tests {
                 continue;
             }
             let mut s = SweepScratch::default();
-            let fast = find_split_sweep(&params, &boxes, &prims, &cell, &mut s);
-            let slow = find_split_sweep_brute(&params, &boxes, &prims, &cell);
+            let boxes = Boxes::Stored(boxes.as_slice());
+            let fast = find_split_sweep(&params, boxes, &prims, &cell, &mut s);
+            let slow = find_split_sweep_brute(&params, boxes, &prims, &cell);
             assert_eq!(
                 fast.any.cost, slow.any.cost,
                 "trial {trial}: {fast:?} vs {slow:?}"

@@ -27,7 +27,7 @@ mod passes;
 mod spawn;
 mod state;
 
-pub(crate) use passes::{parallel_bounds, parallel_triangles};
+pub(crate) use passes::{parallel_bounds, parallel_scene_box, parallel_triangles};
 pub(crate) use state::ParallelState;
 
 use merge::{merge, top_tree};
@@ -42,7 +42,7 @@ use kdray_runtime::{TaskContext, WorkerPool};
 use crate::build::blocks::{run_tasks, Output};
 use crate::build::cluster::{bin_slice, choose_planes, counters};
 use crate::build::memory::{Charged, MemoryMeter};
-use crate::build::prims::{Input, PrimBox};
+use crate::build::prims::{with_source, BoxSource, Input, PrimBox};
 use crate::build::report::{lap, Clock, PhaseKind, TaskTime};
 use crate::build::split::{Geom, Params};
 use crate::build::subtree::Subtree;
@@ -182,20 +182,16 @@ pub(crate) fn build_parallel(
                 let cell = clusters.cell(&scene, j);
                 let span = ws.lists.alloc(n);
                 let list = ws.lists.get_mut(span);
-                let mut count = 0;
-                let mut geom = PrimBox::default();
-                let mut top = glam::Vec3A::INFINITY;
                 let cell_box = PrimBox::from(cell);
-                for (i, b) in boxes.as_slice().iter().enumerate() {
-                    if clusters.contains(j, b.lo[axis], b.hi[axis]) && !b.is_empty() {
-                        list[count] = i as u32;
-                        count += 1;
-                        let c = b.clip(&cell_box);
-                        geom = geom.union(&c);
-                        top = top.min(c.hi);
-                    }
-                }
-                let geom = Geom::of(geom, top);
+                let (count, geom) = with_source!(boxes, |b| {
+                    gather_region(
+                        b,
+                        n,
+                        |b| clusters.contains(j, b.lo[axis], b.hi[axis]),
+                        &cell_box,
+                        list,
+                    )
+                });
                 let mut span = span;
                 ws.lists.shrink(&mut span, count);
                 // The clustering's reference growth, shared out so that the
@@ -301,4 +297,31 @@ pub(crate) fn build_parallel(
         }
     }
     Ok(())
+}
+
+/// Gather the primitives of `boxes` (`n` of them) whose box is not empty
+/// and is `inside` a region, in order, into `list`; returns how many, and
+/// their geometry clipped to `cell`.
+#[inline(always)]
+fn gather_region(
+    boxes: impl BoxSource,
+    n: usize,
+    inside: impl Fn(&PrimBox) -> bool,
+    cell: &PrimBox,
+    list: &mut [u32],
+) -> (usize, Geom) {
+    let mut count = 0;
+    let mut geom = PrimBox::default();
+    let mut top = glam::Vec3A::INFINITY;
+    for i in 0..n {
+        let b = boxes.get(i);
+        if inside(&b) && !b.is_empty() {
+            list[count] = i as u32;
+            count += 1;
+            let c = b.clip(cell);
+            geom = geom.union(&c);
+            top = top.min(c.hi);
+        }
+    }
+    (count, Geom::of(geom, top))
 }

@@ -6,6 +6,7 @@ use kdray_runtime::WorkerPool;
 use parking_lot::Mutex;
 
 use crate::build::prims::{PrimBox, PrimBoxes};
+use crate::build::scene_box;
 use crate::geometry::{Aabb, Mesh};
 
 /// Fill `boxes` from `bounds(i)` for `n` primitives in parallel, workers
@@ -35,6 +36,25 @@ pub(crate) fn parallel_bounds(
                     local = local.union(b);
                 }
             }
+        }
+        let mut s = scene.lock();
+        *s = s.union(local);
+    });
+    scene.into_inner()
+}
+
+/// The scene box of a mesh's triangles ([`scene_box`]), in parallel:
+/// the workers take chunks in turn, each its chunks' union.
+pub(crate) fn parallel_scene_box(pool: &WorkerPool, tris: &[[glam::Vec3; 3]]) -> Aabb {
+    let chunks = Mutex::new(tris.chunks(CHUNK));
+    let scene = Mutex::new(Aabb::EMPTY);
+    pool.broadcast(|_| {
+        let mut local = Aabb::EMPTY;
+        // The lock is let go before the chunk is read (see `parallel_bounds`).
+        loop {
+            let next = chunks.lock().next();
+            let Some(chunk) = next else { break };
+            local = local.union(scene_box(chunk));
         }
         let mut s = scene.lock();
         *s = s.union(local);
