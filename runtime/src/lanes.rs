@@ -318,6 +318,29 @@ fn count_sides_avx2(
 mod tests {
     use super::*;
 
+    /// A triangle's box is the corners' least and greatest coordinates,
+    /// axis by axis, whichever corner holds them (the loads reach each
+    /// float of the 36 bytes and no other).
+    #[test]
+    fn triangle_bounds_are_the_corners_bounds() {
+        use glam::Vec3;
+        let vals = [-3.0f32, 0.0, 1.5, 2.0e30, -7.0e-40];
+        for k in 0..vals.len().pow(3) * 9 {
+            let mut v = [0.0f32; 9];
+            for (i, x) in v.iter_mut().enumerate() {
+                *x = vals[(k / (i + 1) + i * 7 + k % (i + 2)) % vals.len()];
+            }
+            let t = [
+                Vec3::new(v[0], v[1], v[2]),
+                Vec3::new(v[3], v[4], v[5]),
+                Vec3::new(v[6], v[7], v[8]),
+            ];
+            let (lo, hi) = triangle_bounds(&t);
+            assert_eq!(Vec3::from(lo), t[0].min(t[1]).min(t[2]), "{t:?}");
+            assert_eq!(Vec3::from(hi), t[0].max(t[1]).max(t[2]), "{t:?}");
+        }
+    }
+
     /// The count of [`count_sides`] (with AVX2 where there is some) and
     /// the SSE2 count are the count plane by plane: on thresholds equal to
     /// the planes, one float off, infinite, and of every sign.
