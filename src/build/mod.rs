@@ -44,7 +44,7 @@ use crate::geometry::{Aabb, Mesh};
 use crate::kdtree::{KdTree, NodeTree};
 use crate::Error;
 use memory::{reserve_in_tree, Charged, MemoryMeter};
-use prims::{with_source, BoxSource, Input, PrimBox, PrimBoxes};
+use prims::{with_source, BoxSource, Input, PrimBoxes};
 use report::{lap, Clock};
 use split::{Geom, Params};
 use subtree::{NoSpawn, SharedChunks, Subtree, Workspace};
@@ -302,20 +302,26 @@ impl Builder {
         let mut state = self.state.lock();
         let state = &mut *state;
         let n = mesh.len();
-        match self.parallel_pool(state, n)? {
+        // The scene box as the triangles are copied.
+        let scene = match self.parallel_pool(state, n)? {
             Some(pool) => {
-                parallel::parallel_triangles(&pool, mesh, &mut tree.triangles);
+                let scene = parallel::parallel_triangles(&pool, mesh, &mut tree.triangles);
                 lap(&mut clock, "triangles", report::PhaseKind::DataParallel);
+                scene
             }
             None => {
-                tree.triangles.clear();
-                tree.triangles.extend((0..n).map(|i| mesh.triangle(i)));
+                tree.triangles.resize(n, [Vec3::ZERO; 3]);
+                let scene = copy_triangles(mesh, 0, &mut tree.triangles);
                 lap(&mut clock, "triangles", report::PhaseKind::Serial);
+                scene
             }
-        }
+        };
         // The boxes from the copied triangles, read in order, not through
         // the mesh's index list again: a third less time on bunny-1M.
-        let source = Source::Triangles(&tree.triangles);
+        let source = Source::Triangles {
+            tris: &tree.triangles,
+            scene,
+        };
         self.build_locked(state, source, &mut tree.topo, clock)
     }
 
@@ -474,8 +480,9 @@ enum Source<'a> {
         n: usize,
         bounds: &'a (dyn Fn(usize) -> Aabb + Sync),
     },
-    /// A mesh's triangles (copied), each one's box its triangle's.
-    Triangles(&'a [[Vec3; 3]]),
+    /// A mesh's triangles (copied), each one's box its triangle's, and
+    /// their scene box (found as they were copied).
+    Triangles { tris: &'a [[Vec3; 3]], scene: Aabb },
 }
 
 impl Source<'_> {
@@ -483,14 +490,14 @@ impl Source<'_> {
     fn len(&self) -> usize {
         match *self {
             Source::Boxes { n, .. } => n,
-            Source::Triangles(tris) => tris.len(),
+            Source::Triangles { tris, .. } => tris.len(),
         }
     }
 
     /// The boxes of every primitive as the build reads them, and the scene
-    /// box, on `pool`'s workers if given: a mesh's boxes are its triangles'
-    /// (made as they are read, so only the scene box is found here), other
-    /// primitives' boxes are filled into `stored` (with the box function
+    /// box: a mesh's boxes are its triangles' (made as they are read, so
+    /// there is nothing to do here), other primitives' boxes are filled
+    /// into `stored`, on `pool`'s workers if given (with the box function
     /// inlined, not called through a `dyn` each).
     fn boxes<'s>(self, pool: Option<&WorkerPool>, stored: &'s mut PrimBoxes) -> (Aabb, Input<'s>)
     where
@@ -504,28 +511,27 @@ impl Source<'_> {
                 };
                 (scene, Input::stored(stored))
             }
-            Source::Triangles(tris) => {
-                let scene = match pool {
-                    Some(pool) => parallel::parallel_scene_box(pool, tris),
-                    None => scene_box(tris),
-                };
-                (scene, Input::triangles(tris))
-            }
+            Source::Triangles { tris, scene } => (scene, Input::triangles(tris)),
         }
     }
 }
 
-/// The scene box of a mesh's triangles: the union of their boxes (none is
-/// empty: the mesh types reject non-finite vertices).
-pub(crate) fn scene_box(tris: &[[Vec3; 3]]) -> Aabb {
-    let (lo, hi) = tris.iter().fold(
-        (glam::Vec3A::INFINITY, glam::Vec3A::NEG_INFINITY),
-        |(lo, hi), t| {
-            let b = PrimBox::of_triangle(t);
-            (lo.min(b.lo), hi.max(b.hi))
-        },
-    );
-    if tris.is_empty() {
+/// Copy the triangles of `mesh` from its triangle `first` on into `out`;
+/// returns their scene box, the union of their boxes (none is empty: the
+/// mesh types reject non-finite vertices).
+pub(crate) fn copy_triangles(mesh: &Mesh, first: usize, out: &mut [[Vec3; 3]]) -> Aabb {
+    let (mut lo, mut hi) = (glam::Vec3A::INFINITY, glam::Vec3A::NEG_INFINITY);
+    for (k, t) in out.iter_mut().enumerate() {
+        let tri = mesh.triangle(first + k);
+        // From the corners in registers: loading the triangle just written
+        // with `PrimBox::of_triangle`'s wide loads would wait on the stores.
+        for v in tri {
+            let v = glam::Vec3A::from(v);
+            (lo, hi) = (lo.min(v), hi.max(v));
+        }
+        *t = tri;
+    }
+    if out.is_empty() {
         Aabb::EMPTY
     } else {
         Aabb::new(lo.into(), hi.into())

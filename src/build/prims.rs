@@ -247,7 +247,8 @@ mod tests {
     /// A triangle's box as the passes read it is the box the stored
     /// boxes held for it, lane for lane (`Aabb::of_triangle`), on corners
     /// of every sign and scale, with ties and zeros of both signs; and the
-    /// scene box is the union of those boxes.
+    /// scene box found as a mesh's triangles are copied is the union of
+    /// those boxes.
     #[test]
     fn triangle_boxes_are_the_stored_boxes() {
         let mut rng = Rng::new(11);
@@ -268,7 +269,12 @@ mod tests {
             assert!(!made.is_empty());
             scene = scene.union(Aabb::of_triangle(t));
         }
-        assert_eq!(crate::build::scene_box(&tris), scene);
-        assert_eq!(crate::build::scene_box(&[]), Aabb::EMPTY);
+        let positions: Vec<Vec3> = tris.iter().flatten().copied().collect();
+        let indices = (0..tris.len() as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]);
+        let mesh = crate::Mesh::new(positions, indices.collect()).unwrap();
+        let mut copied = vec![[Vec3::ZERO; 3]; tris.len()];
+        assert_eq!(crate::build::copy_triangles(&mesh, 0, &mut copied), scene);
+        assert_eq!(copied, tris);
+        assert_eq!(crate::build::copy_triangles(&mesh, 0, &mut []), Aabb::EMPTY);
     }
 }

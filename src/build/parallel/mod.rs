@@ -27,7 +27,7 @@ mod passes;
 mod spawn;
 mod state;
 
-pub(crate) use passes::{parallel_bounds, parallel_scene_box, parallel_triangles};
+pub(crate) use passes::{parallel_bounds, parallel_triangles};
 pub(crate) use state::ParallelState;
 
 use merge::{merge, top_tree};

@@ -1,12 +1,12 @@
 //! The data-parallel passes of a build: every primitive's box and the
-//! scene box, and the copy of a mesh's triangles, in chunks the workers
-//! take in turn.
+//! scene box, and the copy of a mesh's triangles with their scene box, in
+//! chunks the workers take in turn.
 
 use kdray_runtime::WorkerPool;
 use parking_lot::Mutex;
 
+use crate::build::copy_triangles;
 use crate::build::prims::{PrimBox, PrimBoxes};
-use crate::build::scene_box;
 use crate::geometry::{Aabb, Mesh};
 
 /// Fill `boxes` from `bounds(i)` for `n` primitives in parallel, workers
@@ -43,33 +43,21 @@ pub(crate) fn parallel_bounds(
     scene.into_inner()
 }
 
-/// The scene box of a mesh's triangles ([`scene_box`]), in parallel:
-/// the workers take chunks in turn, each its chunks' union.
-pub(crate) fn parallel_scene_box(pool: &WorkerPool, tris: &[[glam::Vec3; 3]]) -> Aabb {
-    let chunks = Mutex::new(tris.chunks(CHUNK));
+/// Copy the mesh's triangles into `out` in parallel; returns their scene
+/// box ([`copy_triangles`] on each chunk, the chunks' boxes joined).
+pub(crate) fn parallel_triangles(
+    pool: &WorkerPool,
+    mesh: &Mesh,
+    out: &mut Vec<[glam::Vec3; 3]>,
+) -> Aabb {
+    out.resize(mesh.len(), [glam::Vec3::ZERO; 3]);
     let scene = Mutex::new(Aabb::EMPTY);
-    pool.broadcast(|_| {
-        let mut local = Aabb::EMPTY;
-        // The lock is let go before the chunk is read (see `parallel_bounds`).
-        loop {
-            let next = chunks.lock().next();
-            let Some(chunk) = next else { break };
-            local = local.union(scene_box(chunk));
-        }
+    pool.for_each_chunk_mut(out, CHUNK, |first, tris| {
+        let b = copy_triangles(mesh, first, tris);
         let mut s = scene.lock();
-        *s = s.union(local);
+        *s = s.union(b);
     });
     scene.into_inner()
-}
-
-/// Copy the mesh's triangles into `out` in parallel.
-pub(crate) fn parallel_triangles(pool: &WorkerPool, mesh: &Mesh, out: &mut Vec<[glam::Vec3; 3]>) {
-    out.resize(mesh.len(), [glam::Vec3::ZERO; 3]);
-    pool.for_each_chunk_mut(out, CHUNK, |first, tris| {
-        for (k, t) in tris.iter_mut().enumerate() {
-            *t = mesh.triangle(first + k);
-        }
-    });
 }
 
 /// Primitives per chunk of the parallel passes.
