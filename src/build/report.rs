@@ -162,32 +162,35 @@ impl BuildReport {
         let mut bytes = 0u64;
         for p in &self.phases {
             bytes += match p.name {
-                // Read three indices and three vertices, write 36 bytes.
+                // Read three indices and three vertices, write 36 bytes (and
+                // find the scene box on the way).
                 "triangles" => n * (12 + 36 + 36),
-                // Read a triangle, write a 32-byte box.
-                "bounds" => n * (48 + 32),
-                // Read every box.
-                "cluster" => n * 32,
-                // Every region reads every box and writes its list.
-                "subtrees" => self.regions as u64 * n * 32 + n * 4,
+                // A mesh's boxes are made from its triangles as the passes
+                // read them: nothing to stream here.
+                "bounds" => 0,
+                // Read every triangle (its box).
+                "cluster" => n * 36,
+                // Every region reads every triangle and writes its list.
+                "subtrees" => self.regions as u64 * n * 36 + n * 4,
                 // Read and write every node and leaf reference.
                 "merge" | "copy" => 2 * (self.tree_nodes as u64 * 8 + self.tree_refs as u64 * 4),
                 "build" => n * 36,
                 _ => 0,
             };
         }
-        // A large node is read twice (binning, splitting: index and box)
-        // and its children's lists written.
+        // A large node is read twice (binning, splitting: index and
+        // triangle) and its children's lists written.
         let big: u64 = self.tasks.iter().map(|t| t.big_visits).sum();
-        bytes + big * (2 * 36 + 4)
+        bytes + big * (2 * (4 + 36) + 4)
     }
 
-    /// [`BuildReport::bytes_moved`] a primitive. The model: each pass over
-    /// the whole input reads and writes its arrays once (triangle copy 84
-    /// bytes, boxes 80, clustering bins 32, each region's gather 32 a
-    /// primitive per region, the merge 16 a node and 8 a leaf reference),
-    /// and every node of at least [`BIG_NODE`] references reads its list and
-    /// boxes twice and writes its children's lists (76 bytes a reference);
+    /// [`BuildReport::bytes_moved`] a primitive. The model, for a mesh,
+    /// whose boxes are made from its triangles as they are read: each pass
+    /// over the whole input reads and writes its arrays once (triangle copy
+    /// 84 bytes, clustering bins 36, each region's gather 36 a primitive per
+    /// region, the merge 16 a node and 8 a leaf reference), and every node
+    /// of at least [`BIG_NODE`] references reads its list and triangles
+    /// twice and writes its children's lists (84 bytes a reference);
     /// smaller nodes are taken to stay in cache.
     pub fn bytes_per_prim(&self) -> f64 {
         self.bytes_moved() as f64 / self.prims.max(1) as f64
