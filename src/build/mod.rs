@@ -497,8 +497,7 @@ impl Source<'_> {
     /// The boxes of every primitive as the build reads them, and the scene
     /// box: a mesh's boxes are its triangles' (made as they are read, so
     /// there is nothing to do here), other primitives' boxes are filled
-    /// into `stored`, on `pool`'s workers if given (with the box function
-    /// inlined, not called through a `dyn` each).
+    /// into `stored`, on `pool`'s workers if given.
     fn boxes<'s>(self, pool: Option<&WorkerPool>, stored: &'s mut PrimBoxes) -> (Aabb, Input<'s>)
     where
         Self: 's,
