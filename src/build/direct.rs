@@ -530,7 +530,7 @@ impl<S: Spawn> Subtree<'_, S> {
         // split might take the path's reference growth past its bound (`2
         // dup` above it), which makes a leaf of this slab, the sides are
         // counted first, the slab left as it is.
-        let tris = self.input.tris;
+        let tris = self.input.tris();
         let (below, above) = direct.slabs.split_at_mut(slot + 1);
         let (slab, left_slab) = (&mut below[slot], &mut above[0]);
         if dup * 2.0 > params.max_duplication {

@@ -158,10 +158,7 @@ impl Boxes<'_> {
     /// The box of primitive `i`.
     #[inline(always)]
     pub(super) fn get(&self, i: usize) -> PrimBox {
-        match self {
-            Boxes::Triangles(t) => PrimBox::of_triangle(&t[i]),
-            Boxes::Stored(b) => b[i],
-        }
+        with_source!(*self, |b| BoxSource::get(b, i))
     }
 }
 
@@ -215,10 +212,8 @@ pub(super) use with_source;
 /// [`straddler_sides`](crate::geometry::straddler_sides)).
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Input<'a> {
-    /// Every primitive's box.
+    /// Every primitive's box (a mesh's made from its triangles).
     pub boxes: Boxes<'a>,
-    /// The triangles, for a mesh.
-    pub tris: Option<&'a [[Vec3; 3]]>,
 }
 
 impl<'a> Input<'a> {
@@ -226,7 +221,6 @@ impl<'a> Input<'a> {
     pub(super) fn triangles(tris: &'a [[Vec3; 3]]) -> Input<'a> {
         Input {
             boxes: Boxes::Triangles(tris),
-            tris: Some(tris),
         }
     }
 
@@ -234,7 +228,15 @@ impl<'a> Input<'a> {
     pub(super) fn stored(boxes: &'a PrimBoxes) -> Input<'a> {
         Input {
             boxes: Boxes::Stored(boxes.as_slice()),
-            tris: None,
+        }
+    }
+
+    /// The triangles, for a mesh.
+    #[inline(always)]
+    pub(super) fn tris(&self) -> Option<&'a [[Vec3; 3]]> {
+        match self.boxes {
+            Boxes::Triangles(t) => Some(t),
+            Boxes::Stored(_) => None,
         }
     }
 }

@@ -250,7 +250,7 @@ impl<S: Spawn> Subtree<'_, S> {
             let straddles = left & right;
             if straddles {
                 // A straddler goes only where its triangle reaches.
-                if let Some(tris) = self.input.tris {
+                if let Some(tris) = self.input.tris() {
                     let tri = &tris[small.ids[l as usize] as usize];
                     (left, right) = straddler_sides(tri, &cell, axis, split.pos);
                     culled |= !(left & right);

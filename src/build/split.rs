@@ -621,7 +621,7 @@ pub(super) fn split_prims(
     // One pass for each axis: the box's coordinate on it is then one lane
     // read, where an index by a run-time axis goes through memory. And one
     // for each source of the boxes.
-    let tris = input.tris;
+    let tris = input.tris();
     with_source!(input.boxes, |boxes| match split.axis {
         0 => split_on::<0>(params, boxes, tris, list, cell, split, right_out),
         1 => split_on::<1>(params, boxes, tris, list, cell, split, right_out),
