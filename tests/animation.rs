@@ -150,6 +150,14 @@ fn layers_number_static_triangles_first() {
     let layers = kdray::kdtree::Layers::new([&ta, &tb]);
     assert_eq!(layers.prim_count(), a.len() + b.len());
     let both = Mesh::concat(&[&a, &b]).unwrap();
+    // The corners the renderer shades from are the merged mesh's.
+    for prim in 0..both.len() {
+        assert_eq!(
+            layers.traced_triangle(prim as u32),
+            Some(both.triangle(prim))
+        );
+    }
+    assert_eq!(layers.traced_triangle(both.len() as u32), None);
     let rays = rays_for(&both, 3);
     assert_matches_brute_force("two overlapping spheres as layers", &both, &layers, &rays);
     // The packet form agrees with the single rays lane for lane.

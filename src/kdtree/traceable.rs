@@ -7,6 +7,7 @@
 use super::packet::{for_each_lane, LaneMask, PacketHits, PacketOcclusion, PACKET_LANES};
 use super::KdTree;
 use crate::geometry::{Aabb, Hit, Ray};
+use glam::Vec3;
 
 /// Closest-hit and any-hit queries over primitives `0..prim_count()`.
 ///
@@ -31,6 +32,16 @@ pub trait Traceable: Sync {
         let mut hits = [None; PACKET_LANES];
         for_each_lane(mask, |i| hits[i] = self.intersect(&rays[i]));
         PacketHits { hits, single: mask }
+    }
+
+    /// The corners of primitive `prim` as traced, where they are at hand
+    /// (a mesh tree's copy of its triangles, which its last queries have
+    /// just read): the renderer shades a hit from them instead of reading
+    /// the scene's mesh again. `None` (the default) where there is no such
+    /// copy.
+    fn traced_triangle(&self, prim: u32) -> Option<[Vec3; 3]> {
+        let _ = prim;
+        None
     }
 
     /// The lanes of `mask` whose ray hits anything.
@@ -68,6 +79,10 @@ impl Traceable for KdTree {
     #[inline]
     fn occluded_packet(&self, rays: &[Ray; PACKET_LANES], mask: LaneMask) -> PacketOcclusion {
         KdTree::occluded_packet(self, rays, mask)
+    }
+    #[inline]
+    fn traced_triangle(&self, prim: u32) -> Option<[Vec3; 3]> {
+        self.triangles().get(prim as usize).copied()
     }
 }
 
@@ -197,5 +212,11 @@ impl<const N: usize> Traceable for Layers<'_, N> {
             out.single |= p.single;
         }
         out
+    }
+
+    fn traced_triangle(&self, prim: u32) -> Option<[Vec3; 3]> {
+        // The last layer that starts at or before `prim` holds it.
+        let k = self.offsets.iter().rposition(|&o| o <= prim)?;
+        self.layers[k].traced_triangle(prim - self.offsets[k])
     }
 }

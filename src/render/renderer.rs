@@ -356,7 +356,9 @@ impl<'a, T: Traceable + ?Sized> Tracer<'a, T> {
                 return;
             };
             let ray = &rays[i];
-            let surface = self.scene.surface(ray, hit);
+            let surface = self
+                .scene
+                .surface(ray, hit, self.tree.traced_triangle(hit.prim));
             let material = &materials[surface.material as usize];
             let mut albedo = material.diffuse;
             if self.textures {

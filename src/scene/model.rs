@@ -553,15 +553,18 @@ impl Scene {
             && self.materials.iter().any(|m| m.diffuse_texture.is_some())
     }
 
-    /// The surface at `hit` of `ray` (on primitive `hit.prim`).
+    /// The surface at `hit` of `ray` (on primitive `hit.prim`), a
+    /// triangle of the mesh with the corners `traced` where the tree traced
+    /// has them at hand (its copy of the mesh's triangles), else read from
+    /// the mesh.
     #[inline]
-    pub(crate) fn surface(&self, ray: &Ray, hit: &Hit) -> Surface {
+    pub(crate) fn surface(&self, ray: &Ray, hit: &Hit, traced: Option<[Vec3; 3]>) -> Surface {
         let prim = hit.prim as usize;
         let Some(local) = prim.checked_sub(self.mesh.len()) else {
             return shade(
                 ray,
                 hit,
-                self.mesh.triangle(prim),
+                traced.unwrap_or_else(|| self.mesh.triangle(prim)),
                 self.normals.as_ref().map(|n| n[prim]),
                 self.uvs.as_ref().map(|uvs| uvs[prim]),
                 self.triangle_material(hit.prim),
@@ -690,7 +693,10 @@ mod tests {
                 u: 0.2,
                 v: 0.3,
             };
-            let (a, b) = (inst.surface(&ray, &hit), flat.surface(&ray, &hit));
+            let (a, b) = (
+                inst.surface(&ray, &hit, None),
+                flat.surface(&ray, &hit, None),
+            );
             assert_eq!(
                 (a.position, a.normal, a.material),
                 (b.position, b.normal, b.material)
