@@ -181,6 +181,12 @@ fn bench_mesh(name: &str, mesh: &Mesh, size: u32, sample_limit: Option<usize>) {
 }
 
 fn main() {
+    // Cargo runs a package's benchmarks in the package's folder, here
+    // `benches/peers`; the protocol's meshes are found from the
+    // repository's root (`kdray::metrics::PROTOCOL_DATA`), as kdray's own
+    // benchmarks find them.
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
+    std::env::set_current_dir(root).expect("the repository's root is a folder");
     let quick = util::quick();
     let size = if quick { 256 } else { 1024 };
     let start = Instant::now();
