@@ -34,16 +34,6 @@ pub trait Traceable: Sync {
         PacketHits { hits, single: mask }
     }
 
-    /// The corners of primitive `prim` as traced, where they are at hand
-    /// (a mesh tree's copy of its triangles, which its last queries have
-    /// just read): the renderer shades a hit from them instead of reading
-    /// the scene's mesh again. `None` (the default) where there is no such
-    /// copy.
-    fn traced_triangle(&self, prim: u32) -> Option<[Vec3; 3]> {
-        let _ = prim;
-        None
-    }
-
     /// The lanes of `mask` whose ray hits anything.
     fn occluded_packet(&self, rays: &[Ray; PACKET_LANES], mask: LaneMask) -> PacketOcclusion {
         let mut occluded = 0;
@@ -54,6 +44,16 @@ pub trait Traceable: Sync {
             occluded,
             single: mask,
         }
+    }
+
+    /// The corners of primitive `prim` as traced, where they are at hand
+    /// (a mesh tree's copy of its triangles, which its last queries have
+    /// just read): the renderer shades a hit from them instead of reading
+    /// the scene's mesh again. `None` (the default) where there is no such
+    /// copy.
+    fn traced_triangle(&self, prim: u32) -> Option<[Vec3; 3]> {
+        let _ = prim;
+        None
     }
 }
 
