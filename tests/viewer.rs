@@ -5,20 +5,31 @@
 //! Without Xvfb the test says so and passes, unless `KDRAY_REQUIRE_XVFB`
 //! is set (`.ci/run` installs Xvfb and sets it).
 
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
 
-/// An Xvfb server, killed when dropped.
+/// An Xvfb server on the display it chose, killed when dropped.
 struct Xvfb {
     child: Child,
-    display: String,
+    number: u32,
+}
+
+impl Xvfb {
+    fn display(&self) -> String {
+        format!(":{}", self.number)
+    }
 }
 
 impl Drop for Xvfb {
+    /// Std can only kill (SIGKILL), which leaves the server no chance to
+    /// remove its lock file and socket; left behind, each run would take a
+    /// display for good. So they are removed here, once the server is gone.
     fn drop(&mut self) {
         let _ = self.child.kill();
         let _ = self.child.wait();
+        let _ = std::fs::remove_file(format!("/tmp/.X{}-lock", self.number));
+        let _ = std::fs::remove_file(format!("/tmp/.X11-unix/X{}", self.number));
     }
 }
 
@@ -31,7 +42,9 @@ fn find(name: &str) -> Option<PathBuf> {
         .find(|p| p.is_file())
 }
 
-/// Start Xvfb on the first free display from :91, waiting for its socket.
+/// Start Xvfb on a display it picks itself (`-displayfd`): the server takes
+/// the first free display, clears stale locks of dead servers, and writes
+/// the number to its standard output once it accepts connections.
 fn start_xvfb() -> Option<Xvfb> {
     let Some(bin) = find("Xvfb") else {
         assert!(
@@ -41,31 +54,37 @@ fn start_xvfb() -> Option<Xvfb> {
         eprintln!("Xvfb not found: the viewer test is skipped (apt install xvfb)");
         return None;
     };
-    for n in 91..120 {
-        let socket = PathBuf::from(format!("/tmp/.X11-unix/X{n}"));
-        if socket.exists() || Path::new(&format!("/tmp/.X{n}-lock")).exists() {
-            continue;
-        }
-        let child = Command::new(&bin)
-            .arg(format!(":{n}"))
-            .args(["-screen", "0", "800x600x24", "-nolisten", "tcp"])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("Xvfb starts");
-        let server = Xvfb {
-            child,
-            display: format!(":{n}"),
-        };
-        let start = Instant::now();
-        while start.elapsed() < Duration::from_secs(10) {
-            if socket.exists() {
-                return Some(server);
-            }
-            std::thread::sleep(Duration::from_millis(50));
+    // Its messages go to a file: a pipe nobody reads could fill and stall it.
+    let log = std::env::temp_dir().join(format!("kdray-xvfb-{}.log", std::process::id()));
+    let mut child = Command::new(&bin)
+        .args([
+            "-displayfd",
+            "1",
+            "-screen",
+            "0",
+            "800x600x24",
+            "-nolisten",
+            "tcp",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(std::fs::File::create(&log).expect("Xvfb's log is created"))
+        .spawn()
+        .expect("Xvfb starts");
+    // The line comes when the server is ready; end of file if it gave up.
+    let mut line = String::new();
+    let stdout = child.stdout.take().expect("Xvfb's stdout is piped");
+    let _ = BufReader::new(stdout).read_line(&mut line);
+    let number = line.trim().parse().ok();
+    let messages = std::fs::read_to_string(&log).unwrap_or_default();
+    let _ = std::fs::remove_file(&log);
+    match number {
+        Some(number) => Some(Xvfb { child, number }),
+        None => {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("Xvfb gave no display number (it printed {line:?}): {messages}");
         }
     }
-    panic!("no Xvfb display came up on :91 to :119");
 }
 
 #[test]
@@ -86,7 +105,7 @@ fn the_viewer_shows_what_render_makes() {
             "--screenshot",
         ])
         .arg(&shot)
-        .env("DISPLAY", &x.display)
+        .env("DISPLAY", x.display())
         .env_remove("WAYLAND_DISPLAY")
         .output()
         .expect("kdray runs");
