@@ -207,6 +207,79 @@ impl CanonicalRay {
         })
     }
 
+    /// The canonical form of a ray in its common case, with no branch, for
+    /// packets to form many at once (a loop over lanes of calls to it
+    /// vectorises): the ray's direction scaled, its interval and the
+    /// exponent `e` of the scale `2^-e`, where `fast` says they are exactly
+    /// what [`CanonicalRay::new`] gives. That holds for a traceable ray
+    /// whose largest direction component is within `2^±99` in size and
+    /// whose interval bounds are each `0`, infinite, or a normal number
+    /// whose canonical parameter is normal too; for any other ray `fast`
+    /// is false and the values are meaningless. [`CanonicalRay::from_fast`]
+    /// makes the canonical ray of them. (The tests below check it against
+    /// `CanonicalRay::new` bit for bit, over every exponent.)
+    #[inline(always)]
+    pub(crate) fn fast(
+        origin: [f32; 3],
+        dir: [f32; 3],
+        t_min: f32,
+        t_max: f32,
+    ) -> ([f32; 3], f32, f32, i32, bool) {
+        let [x, y, z] = dir;
+        let finite = origin[0].is_finite()
+            & origin[1].is_finite()
+            & origin[2].is_finite()
+            & x.is_finite()
+            & y.is_finite()
+            & z.is_finite();
+        let traceable = finite & !((x == 0.0) & (y == 0.0) & (z == 0.0)) & (t_min < t_max);
+        // The largest component's exponent: 2^e <= largest < 2^(e + 1).
+        let largest = x.abs().max(y.abs()).max(z.abs());
+        let field = (largest.to_bits() >> 23) as i32;
+        let e = field - 127;
+        let in_range = (127 - 99..=127 + 99).contains(&field);
+        let e_safe = if in_range { e } else { 0 };
+        // 2^-e and 2^e, exact in f32 for |e| <= 99.
+        let down = f32::from_bits(((127 - e_safe) as u32) << 23);
+        let up = f32::from_bits(((127 + e_safe) as u32) << 23);
+        // The kept components are exact products (normal, as they are at
+        // least 2^-60); below 2^-60 they are zeroed, as in `new`.
+        let flush_below = FLUSH_BELOW as f32;
+        let scale = |c: f32| {
+            let v = c * down;
+            if v.abs() < flush_below {
+                0.0f32.copysign(c)
+            } else {
+                v
+            }
+        };
+        let scaled = [scale(x), scale(y), scale(z)];
+        let (lo, lo_ok) = fast_last_at_most(t_min, e_safe, up);
+        let (hi, hi_ok) = fast_last_at_most(-t_max, e_safe, up);
+        (
+            scaled,
+            lo,
+            -hi,
+            e_safe,
+            traceable & in_range & lo_ok & hi_ok,
+        )
+    }
+
+    /// The canonical ray of `origin` and what [`CanonicalRay::fast`] gave
+    /// for it when `fast` was true.
+    #[inline(always)]
+    pub(crate) fn from_fast(origin: Vec3, dir: [f32; 3], t_min: f32, t_max: f32, e: i32) -> Self {
+        CanonicalRay {
+            ray: Ray {
+                origin,
+                dir: Vec3::from_array(dir),
+                t_min,
+                t_max,
+            },
+            to_original: pow2(-e),
+        }
+    }
+
     /// A canonical parameter as the original ray's: times `2^-e`, rounded
     /// once (exact unless the result is below the normal range).
     #[inline]
@@ -315,6 +388,41 @@ impl Factor {
             to_original
         );
         x
+    }
+}
+
+/// [`Factor::last_at_most`] of `t` for the factor `2^-e`, `|e| <= 99`
+/// (`up` is `2^e`), where it needs no `f64`, with no branch; the flag says
+/// the value is that (else the value is meaningless).
+#[inline(always)]
+fn fast_last_at_most(t: f32, e: i32, up: f32) -> (f32, bool) {
+    let bits = t.to_bits();
+    // +0 with a factor below 1 (e > 0): the largest canonical x whose
+    // original value rounds to 0 is 2^(e - 150) (2^-150 in the original's
+    // units, the tie that rounds to even, 0).
+    let zero_down = if e >= 24 {
+        f32::from_bits(((e - 23) as u32) << 23)
+    } else {
+        f32::from_bits(1u32 << (e - 1).clamp(0, 22))
+    };
+    // -inf: -(2^128 * 2^e), -inf from e = 0 on.
+    let minus_inf = if e >= 0 {
+        f32::NEG_INFINITY
+    } else {
+        f32::from_bits((1 << 31) | (((255 + e).max(1) as u32) << 23))
+    };
+    // A normal t whose canonical parameter t * 2^e is normal too: exact.
+    let x = t * up;
+    let normal = |v: f32| (v.abs() >= MIN_EXACT) & (v.abs() < f32::INFINITY);
+    let exact = normal(t) & normal(x);
+    if (e == 0) | (t == f32::INFINITY) | ((bits == 0) & (e < 0)) {
+        (t, true)
+    } else if (bits == 0) & (e > 0) {
+        (zero_down, true)
+    } else if t == f32::NEG_INFINITY {
+        (minus_inf, true)
+    } else {
+        (x, exact)
     }
 }
 
@@ -482,6 +590,84 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    /// The branch-free form packets use gives `new`'s bits wherever it says
+    /// it applies, and it applies to the rays a renderer traces: every
+    /// exponent of the largest component within 2^±99, with components
+    /// kept, flushed and zero, and every kind of interval bound.
+    #[test]
+    fn fast_form_is_new_bit_for_bit() {
+        let bits = |c: &CanonicalRay| {
+            let r = &c.ray;
+            (
+                [r.origin, r.dir].map(|v| v.to_array().map(f32::to_bits)),
+                [r.t_min, r.t_max].map(f32::to_bits),
+                c.to_original.to_bits(),
+            )
+        };
+        let mut ts = parameters();
+        ts.extend([1.0, 0.5, 1e-3, 7.25e5]);
+        let (mut checked, mut common) = (0, 0);
+        for e in -110..=110 {
+            let big = 2f32.powi(e) * 1.37;
+            for small in [0.0, -0.0, big * 0.3, -big * 1e-17, big * 1e-19, 1e-45] {
+                for dir in [
+                    Vec3::new(big, small, -0.5 * big),
+                    Vec3::new(small, -big, small),
+                    Vec3::new(-0.25 * big, small, big),
+                ] {
+                    for &t_min in &ts {
+                        for &t_max in &ts {
+                            let ray =
+                                Ray::with_interval(Vec3::new(1.0, -2.0, 3.0), dir, t_min, t_max);
+                            let (d, lo, hi, e, fast) = CanonicalRay::fast(
+                                ray.origin.to_array(),
+                                ray.dir.to_array(),
+                                t_min,
+                                t_max,
+                            );
+                            if !fast {
+                                continue;
+                            }
+                            let c = CanonicalRay::new(&ray).expect("a fast ray is traceable");
+                            let f = CanonicalRay::from_fast(ray.origin, d, lo, hi, e);
+                            assert_eq!(bits(&f), bits(&c), "{ray:?}");
+                            checked += 1;
+                        }
+                    }
+                }
+            }
+            // The renderer's rays: camera rays (0, inf) and shadow rays
+            // (0, 1), at every exponent in range.
+            if (-99..=99).contains(&e) {
+                for t_max in [f32::INFINITY, 1.0] {
+                    let ray =
+                        Ray::with_interval(Vec3::ZERO, Vec3::new(big, 0.1 * big, -big), 0.0, t_max);
+                    let (.., fast) =
+                        CanonicalRay::fast(ray.origin.to_array(), ray.dir.to_array(), 0.0, t_max);
+                    assert!(fast, "{ray:?}");
+                    common += 1;
+                }
+            }
+        }
+        assert!(checked > 500_000 && common == 398, "{checked} {common}");
+        // Untraceable rays are never fast.
+        for ray in [
+            Ray::new(Vec3::ZERO, Vec3::ZERO),
+            Ray::new(Vec3::new(f32::NAN, 0.0, 0.0), Vec3::X),
+            Ray::new(Vec3::ZERO, Vec3::new(f32::INFINITY, 0.0, 0.0)),
+            Ray::with_interval(Vec3::ZERO, Vec3::X, 1.0, 1.0),
+            Ray::with_interval(Vec3::ZERO, Vec3::X, f32::NAN, 1.0),
+        ] {
+            let (.., fast) = CanonicalRay::fast(
+                ray.origin.to_array(),
+                ray.dir.to_array(),
+                ray.t_min,
+                ray.t_max,
+            );
+            assert!(!fast, "{ray:?}");
         }
     }
 }

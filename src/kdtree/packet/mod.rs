@@ -25,7 +25,9 @@
 //! That holds because each lane does the single-ray traversal's arithmetic
 //! on the same values in the same order:
 //! - each lane traces its ray's canonical form (`Ray::canonical`), as the
-//!   single ray does, and converts hits back with the same function;
+//!   single ray does, and converts hits back with the same function (the
+//!   packet forms its lanes' canonical rays all at once where the
+//!   branch-free `CanonicalRay::fast` applies, the same bits);
 //! - the root interval, the crossing tolerance and every plane crossing are
 //!   computed with the same operations; child intervals are narrowed by
 //!   the same selects (`narrow_t0` and `narrow_t1` in traverse.rs), and a

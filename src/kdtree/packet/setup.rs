@@ -61,9 +61,30 @@ impl KdTree {
             return (false, 0);
         }
         // Each lane's ray as single rays trace it (`Ray::canonical`; the
-        // placeholder for untraceable rays), then as lanes.
-        let mut traceable = 0u32;
-        for_each_lane(mask as u32, |i| {
+        // placeholder for untraceable rays), then as lanes: all lanes at
+        // once in the common case (`CanonicalRay::fast`, the same bits), the
+        // rest one by one.
+        let mut fast = [false; N];
+        let mut exponent = [0i32; N];
+        let (mut dir_c, mut t_min_c, mut t_max_c) = ([[0.0f32; 3]; N], [0.0f32; N], [0.0f32; N]);
+        for i in 0..N {
+            let r = &rays[i];
+            let (d, lo, hi, e, ok) =
+                CanonicalRay::fast(r.origin.to_array(), r.dir.to_array(), r.t_min, r.t_max);
+            (dir_c[i], t_min_c[i], t_max_c[i], exponent[i], fast[i]) = (d, lo, hi, e, ok);
+        }
+        let fast = mask as u32 & mask_of(&fast);
+        let mut traceable = fast;
+        for_each_lane(fast, |i| {
+            p.rays[i] = CanonicalRay::from_fast(
+                rays[i].origin,
+                dir_c[i],
+                t_min_c[i],
+                t_max_c[i],
+                exponent[i],
+            );
+        });
+        for_each_lane(mask as u32 & !fast, |i| {
             if let Some(c) = rays[i].canonical() {
                 p.rays[i] = c;
                 traceable |= 1 << i;
@@ -96,18 +117,30 @@ impl KdTree {
             let nonzero = (x != 0.0) & (y != 0.0) & (z != 0.0);
             key[i] = if nonzero { signs | kz << 3 } else { u32::MAX };
         }
-        // The most common key among the traceable lanes.
-        let mut counts = [0u32; 24];
-        for_each_lane(traceable, |i| {
-            if let Some(c) = counts.get_mut(key[i] as usize) {
-                *c += 1;
-            }
-        });
+        // The most common key among the traceable lanes (ties to the
+        // smaller key); at once when they all share one, as camera rays do.
+        let first = key[(traceable.trailing_zeros() as usize).min(N - 1)];
         let (best, count) =
-            counts.iter().enumerate().fold(
-                (0, 0),
-                |(bk, bc), (k, &c)| if c > bc { (k as u32, c) } else { (bk, bc) },
-            );
+            if traceable != 0
+                && first != u32::MAX
+                && traceable & !mask_where(|i| key[i] == first) == 0
+            {
+                (first, traceable.count_ones())
+            } else {
+                let mut counts = [0u32; 24];
+                for_each_lane(traceable, |i| {
+                    if let Some(c) = counts.get_mut(key[i] as usize) {
+                        *c += 1;
+                    }
+                });
+                counts.iter().enumerate().fold((0, 0), |(bk, bc), (k, &c)| {
+                    if c > bc {
+                        (k as u32, c)
+                    } else {
+                        (bk, bc)
+                    }
+                })
+            };
         if count < MIN_PACKET_LANES {
             return (false, traceable as LaneMask);
         }

@@ -75,6 +75,20 @@ fn packets_equal_single_rays_on_hostile_scenes() {
         // Coherent rays, some exactly along the grid's planes and axes.
         let c = crate::render::Camera::standard_view(b, 32, 32);
         rays.extend(c.rays());
+        // Lanes that the branch-free canonical form does not take (huge and
+        // tiny directions, a negative zero or a denormal `t_min`) between
+        // lanes that it does, in the same packets: the two ways of forming
+        // a lane's ray must agree.
+        rays.extend(c.rays().enumerate().map(|(k, mut r)| {
+            match k % 5 {
+                0 => r.dir *= 2f32.powi(110),
+                1 => r.dir *= 2f32.powi(-110),
+                2 => r.t_min = -0.0,
+                3 => r.t_min = 1e-40,
+                _ => {}
+            }
+            r
+        }));
         for i in 0..64 {
             let o = b.min + b.extent() * (i as f32 / 63.0);
             rays.push(Ray::new(o - Vec3::Z, Vec3::Z));
