@@ -210,13 +210,13 @@ impl CanonicalRay {
     /// The canonical form of a ray in its common case, with no branch, for
     /// packets to form many at once (a loop over lanes of calls to it
     /// vectorises): the ray's direction scaled, its interval and the
-    /// exponent `e` of the scale `2^-e`, where `fast` says they are exactly
-    /// what [`CanonicalRay::new`] gives. That holds for a traceable ray
-    /// whose largest direction component is within `2^±99` in size and
-    /// whose interval bounds are each `0`, infinite, or a normal number
-    /// whose canonical parameter is normal too; for any other ray `fast`
-    /// is false and the values are meaningless. [`CanonicalRay::from_fast`]
-    /// makes the canonical ray of them. (The tests below check it against
+    /// factor `2^-e` to the original's parameters (`to_original`), where
+    /// `fast` says they are exactly what [`CanonicalRay::new`] gives. That holds for a traceable ray whose largest
+    /// direction component is within `2^±99` in size and whose interval
+    /// bounds are each `0`, infinite, or a normal number whose canonical
+    /// parameter is normal too; for any other ray `fast` is false and the
+    /// values are meaningless. [`CanonicalRay::from_parts`] makes the
+    /// canonical ray of them. (The tests below check it against
     /// `CanonicalRay::new` bit for bit, over every exponent.)
     #[inline(always)]
     pub(crate) fn fast(
@@ -224,7 +224,7 @@ impl CanonicalRay {
         dir: [f32; 3],
         t_min: f32,
         t_max: f32,
-    ) -> ([f32; 3], f32, f32, i32, bool) {
+    ) -> ([f32; 3], f32, f32, f64, bool) {
         let [x, y, z] = dir;
         let finite = origin[0].is_finite()
             & origin[1].is_finite()
@@ -256,28 +256,23 @@ impl CanonicalRay {
         let scaled = [scale(x), scale(y), scale(z)];
         let (lo, lo_ok) = fast_last_at_most(t_min, e_safe, up);
         let (hi, hi_ok) = fast_last_at_most(-t_max, e_safe, up);
-        (
-            scaled,
-            lo,
-            -hi,
-            e_safe,
-            traceable & in_range & lo_ok & hi_ok,
-        )
+        let to_original = f64::from_bits(((1023 - e_safe) as u64) << 52);
+        let fast = traceable & in_range & lo_ok & hi_ok;
+        (scaled, lo, -hi, to_original, fast)
     }
 
-    /// The canonical ray of `origin` and what [`CanonicalRay::fast`] gave
-    /// for it when `fast` was true.
+    /// The canonical ray `ray` of factor `to_original`: what
+    /// [`CanonicalRay::fast`] gave when it applied, or the parts of a
+    /// canonical ray taken apart.
     #[inline(always)]
-    pub(crate) fn from_fast(origin: Vec3, dir: [f32; 3], t_min: f32, t_max: f32, e: i32) -> Self {
-        CanonicalRay {
-            ray: Ray {
-                origin,
-                dir: Vec3::from_array(dir),
-                t_min,
-                t_max,
-            },
-            to_original: pow2(-e),
-        }
+    pub(crate) fn from_parts(ray: Ray, to_original: f64) -> Self {
+        CanonicalRay { ray, to_original }
+    }
+
+    /// The factor `2^-e` from canonical parameters to the original's.
+    #[inline(always)]
+    pub(crate) fn to_original(&self) -> f64 {
+        self.to_original
     }
 
     /// A canonical parameter as the original ray's: times `2^-e`, rounded
@@ -622,7 +617,7 @@ mod tests {
                         for &t_max in &ts {
                             let ray =
                                 Ray::with_interval(Vec3::new(1.0, -2.0, 3.0), dir, t_min, t_max);
-                            let (d, lo, hi, e, fast) = CanonicalRay::fast(
+                            let (d, lo, hi, f, fast) = CanonicalRay::fast(
                                 ray.origin.to_array(),
                                 ray.dir.to_array(),
                                 t_min,
@@ -632,7 +627,10 @@ mod tests {
                                 continue;
                             }
                             let c = CanonicalRay::new(&ray).expect("a fast ray is traceable");
-                            let f = CanonicalRay::from_fast(ray.origin, d, lo, hi, e);
+                            let f = CanonicalRay::from_parts(
+                                Ray::with_interval(ray.origin, Vec3::from_array(d), lo, hi),
+                                f,
+                            );
                             assert_eq!(bits(&f), bits(&c), "{ray:?}");
                             checked += 1;
                         }

@@ -73,7 +73,9 @@ impl KdTree {
     /// nearest hit (ties to the smaller index, as `Hit::is_before`).
     #[inline(always)]
     pub(super) fn closest_in_triangle(&self, p: &Packet, prim: u32, m: u32, best: &mut Best) {
-        let lanes = p.triangle_lanes(self.triangles[prim as usize], m);
+        let Some(lanes) = p.triangle_lanes(self.triangles[prim as usize], m) else {
+            return;
+        };
         for_each_lane(m & lanes.hit, |i| {
             let h = TriangleHit {
                 t: lanes.t[i],
@@ -84,9 +86,9 @@ impl KdTree {
         });
         // Lanes the f32 test cannot decide: the scalar test decides in f64.
         for_each_lane(m & lanes.exact, |i| {
-            let ray = &p.rays[i].ray;
             let [a, b, c] = self.triangles[prim as usize];
-            if let Some(h) = intersect_triangle(&p.shear(i), a, b, c, ray.t_min, ray.t_max) {
+            let (t_min, t_max) = (p.t_min[i], p.t_max[i]);
+            if let Some(h) = intersect_triangle(&p.shear(i), a, b, c, t_min, t_max) {
                 best.keep_closer(p, i, prim, h);
             }
         });
@@ -95,12 +97,14 @@ impl KdTree {
     /// The lanes of `m` that hit triangle `prim` anywhere in their interval.
     #[inline(always)]
     pub(super) fn any_in_triangle(&self, p: &Packet, prim: u32, m: u32) -> u32 {
-        let lanes = p.triangle_lanes(self.triangles[prim as usize], m);
+        let Some(lanes) = p.triangle_lanes(self.triangles[prim as usize], m) else {
+            return 0;
+        };
         let mut hit = m & lanes.hit;
         for_each_lane(m & lanes.exact, |i| {
-            let ray = &p.rays[i].ray;
             let [a, b, c] = self.triangles[prim as usize];
-            if intersect_triangle(&p.shear(i), a, b, c, ray.t_min, ray.t_max).is_some() {
+            let (t_min, t_max) = (p.t_min[i], p.t_max[i]);
+            if intersect_triangle(&p.shear(i), a, b, c, t_min, t_max).is_some() {
                 hit |= 1 << i;
             }
         });
@@ -123,9 +127,11 @@ pub(super) struct TriangleLanes {
 
 impl Packet {
     /// The watertight test (`intersect_triangle`) of one triangle on every
-    /// lane, in the same operations and order as the scalar test.
+    /// lane, in the same operations and order as the scalar test; `None`
+    /// when no lane of `m` may hit (every lane a certain miss, the common
+    /// case: then no distance is measured and no result is filled in).
     #[inline(always)]
-    pub(super) fn triangle_lanes(&self, [p0, p1, p2]: [Vec3; 3], m: u32) -> TriangleLanes {
+    pub(super) fn triangle_lanes(&self, [p0, p1, p2]: [Vec3; 3], m: u32) -> Option<TriangleLanes> {
         // Indexed loads (`& 3` is a no-op that drops the bounds check; see
         // `axes4`), not `Vec3`'s index, a branch on the axis.
         let [kx, ky, kz] = self.k.map(|k| k & 3);
@@ -134,13 +140,6 @@ impl Packet {
         let (p1x, p1y, p1z) = (p1[kx], p1[ky], p1[kz]);
         let (p2x, p2y, p2z) = (p2[kx], p2[ky], p2[kz]);
         let [ox, oy, oz] = &self.org_k;
-        let mut out = TriangleLanes {
-            hit: 0,
-            exact: 0,
-            t: [0.0; N],
-            u: [0.0; N],
-            v: [0.0; N],
-        };
         let abc = |i: usize| {
             [
                 [p0x - ox[i], p0y - oy[i], p0z - oz[i]],
@@ -148,8 +147,8 @@ impl Packet {
                 [p2x - ox[i], p2y - oy[i], p2z - oz[i]],
             ]
         };
-        // The edge functions first: when no lane of `m` may hit (all
-        // certain misses, the common case), the distances are not measured.
+        // The edge functions first: when no lane of `m` may hit, the
+        // distances are not measured.
         // (The relative vertices are recomputed below rather than kept:
         // nine subtractions a lane against 36 floats stored and loaded.
         // Filling the arrays with `array::from_fn` measured slower.)
@@ -160,8 +159,15 @@ impl Packet {
             may_hit[i] = edges[i].may_hit();
         }
         if m & mask_of(&may_hit) == 0 {
-            return out;
+            return None;
         }
+        let mut out = TriangleLanes {
+            hit: 0,
+            exact: 0,
+            t: [0.0; N],
+            u: [0.0; N],
+            v: [0.0; N],
+        };
         let mut hit = [false; N];
         let mut exact = [false; N];
         for i in 0..N {
@@ -171,6 +177,6 @@ impl Packet {
         }
         out.hit = mask_of(&hit);
         out.exact = mask_of(&exact);
-        out
+        Some(out)
     }
 }

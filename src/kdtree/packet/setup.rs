@@ -31,9 +31,12 @@ pub(super) struct Packet {
     pub(super) sx: Lanes,
     pub(super) sy: Lanes,
     pub(super) sz: Lanes,
-    /// Each lane's ray as traced (`Ray::canonical`); a placeholder for
-    /// lanes that are not traceable.
-    pub(super) rays: [CanonicalRay; N],
+    /// Each lane's ray as traced (`Ray::canonical`): its direction, by
+    /// world axis (the origin and interval are above), and its factor to
+    /// the original ray's parameters; a placeholder ray for lanes that are
+    /// not traceable.
+    pub(super) dir: [Lanes; 3],
+    pub(super) to_original: [f64; N],
     /// The lanes in the packet with a non-empty root interval.
     pub(super) mask: u32,
     /// The shared axis permutation of the watertight test.
@@ -60,45 +63,46 @@ impl KdTree {
         if self.topo.prim_count == 0 {
             return (false, 0);
         }
-        // Each lane's ray as single rays trace it (`Ray::canonical`; the
-        // placeholder for untraceable rays), then as lanes: all lanes at
-        // once in the common case (`CanonicalRay::fast`, the same bits), the
-        // rest one by one.
+        // Each lane's ray as single rays trace it (`Ray::canonical`), as
+        // lanes: all lanes at once in the common case (`CanonicalRay::fast`,
+        // the same bits), the rest one by one; a placeholder ray for lanes
+        // that are not traceable (in no packet).
+        let placeholder = CanonicalRay::PLACEHOLDER.ray;
         let mut fast = [false; N];
-        let mut exponent = [0i32; N];
-        let (mut dir_c, mut t_min_c, mut t_max_c) = ([[0.0f32; 3]; N], [0.0f32; N], [0.0f32; N]);
         for i in 0..N {
             let r = &rays[i];
-            let (d, lo, hi, e, ok) =
+            let (d, lo, hi, f, ok) =
                 CanonicalRay::fast(r.origin.to_array(), r.dir.to_array(), r.t_min, r.t_max);
-            (dir_c[i], t_min_c[i], t_max_c[i], exponent[i], fast[i]) = (d, lo, hi, e, ok);
+            let ok = ok & (mask & (1 << i) != 0);
+            let (o, d) = if ok {
+                (r.origin.to_array(), d)
+            } else {
+                (placeholder.origin.to_array(), placeholder.dir.to_array())
+            };
+            for a in 0..3 {
+                p.org[a][i] = o[a];
+                p.dir[a][i] = d[a];
+            }
+            p.t_min[i] = if ok { lo } else { placeholder.t_min };
+            p.t_max[i] = if ok { hi } else { placeholder.t_max };
+            p.to_original[i] = if ok { f } else { 1.0 };
+            fast[i] = ok;
         }
-        let fast = mask as u32 & mask_of(&fast);
+        let fast = mask_of(&fast);
         let mut traceable = fast;
-        for_each_lane(fast, |i| {
-            p.rays[i] = CanonicalRay::from_fast(
-                rays[i].origin,
-                dir_c[i],
-                t_min_c[i],
-                t_max_c[i],
-                exponent[i],
-            );
-        });
         for_each_lane(mask as u32 & !fast, |i| {
             if let Some(c) = rays[i].canonical() {
-                p.rays[i] = c;
+                let (o, d) = (c.ray.origin.to_array(), c.ray.dir.to_array());
+                for a in 0..3 {
+                    p.org[a][i] = o[a];
+                    p.dir[a][i] = d[a];
+                }
+                (p.t_min[i], p.t_max[i]) = (c.ray.t_min, c.ray.t_max);
+                p.to_original[i] = c.to_original();
                 traceable |= 1 << i;
             }
         });
-        let mut dir = [[0.0f32; N]; 3];
-        for (i, c) in p.rays.iter().enumerate() {
-            for a in 0..3 {
-                p.org[a][i] = c.ray.origin[a];
-                dir[a][i] = c.ray.dir[a];
-            }
-            p.t_min[i] = c.ray.t_min;
-            p.t_max[i] = c.ray.t_max;
-        }
+        let dir = &p.dir;
         // Each lane's key: the sign pattern of its direction and the
         // dominant axis of its shear (`RayShear::new`'s choice, ties
         // included), or none when a component is zero.
@@ -146,7 +150,7 @@ impl KdTree {
         }
         let members = traceable & mask_where(|i| key[i] == best);
         let single = (traceable & !members) as LaneMask;
-        self.prepare_packet(p, members, best, &dir);
+        self.prepare_packet(p, members, best);
         (true, single)
     }
 
@@ -154,14 +158,14 @@ impl KdTree {
     /// prepared with the single-ray traversal's operations (`prepare` in
     /// traverse.rs, `Aabb::ray_slabs`, `RayShear::new`).
     #[inline(always)]
-    pub(super) fn prepare_packet(&self, p: &mut Packet, members: u32, key: u32, dir: &[Lanes; 3]) {
+    pub(super) fn prepare_packet(&self, p: &mut Packet, members: u32, key: u32) {
         let kz = (key >> 3) as usize;
         let (mut kx, mut ky) = ((kz + 1) % 3, (kz + 2) % 3);
         // `RayShear::new` keeps the winding when z points backwards.
         if key & (1 << kz) == 0 {
             std::mem::swap(&mut kx, &mut ky);
         }
-        let (org, t_min, t_max) = (&p.org, &p.t_min, &p.t_max);
+        let (org, dir, t_min, t_max) = (&p.org, &p.dir, &p.t_min, &p.t_max);
         p.org_k = [org[kx], org[ky], org[kz]];
         p.k = [kx, ky, kz];
         p.positive = [key & 1 != 0, key & 2 != 0, key & 4 != 0];
@@ -225,18 +229,33 @@ impl Packet {
         sx: [0.0; N],
         sy: [0.0; N],
         sz: [0.0; N],
-        rays: [CanonicalRay::PLACEHOLDER; N],
+        dir: [[0.0; N]; 3],
+        to_original: [1.0; N],
         mask: 0,
         k: [0, 1, 2],
         positive: [false; 3],
     };
+
+    /// Lane `i`'s origin.
+    #[inline(always)]
+    pub(super) fn origin(&self, i: usize) -> Vec3 {
+        Vec3::new(self.org[0][i], self.org[1][i], self.org[2][i])
+    }
+
+    /// Lane `i`'s ray as traced (`Ray::canonical`), put together again.
+    #[inline(always)]
+    pub(super) fn canonical(&self, i: usize) -> CanonicalRay {
+        let dir = Vec3::new(self.dir[0][i], self.dir[1][i], self.dir[2][i]);
+        let ray = Ray::with_interval(self.origin(i), dir, self.t_min[i], self.t_max[i]);
+        CanonicalRay::from_parts(ray, self.to_original[i])
+    }
 
     /// The shear of lane `i`, as `RayShear::new` makes it (the packet
     /// computed the same values with the same operations).
     #[inline(always)]
     pub(super) fn shear(&self, i: usize) -> RayShear {
         RayShear {
-            origin: self.rays[i].ray.origin,
+            origin: self.origin(i),
             kx: self.k[0],
             ky: self.k[1],
             kz: self.k[2],
@@ -256,15 +275,16 @@ impl Packet {
         from: &Entry,
         bounds: &Aabb,
     ) -> (Prepared, traverse::Entry) {
-        let ray = &self.rays[i].ray;
+        let origin = self.origin(i);
         let [x, y, z] = [0, 1, 2].map(|a| self.inv[a][i]);
         let [tx, ty, tz] = [0, 1, 2].map(|a| self.tol[a][i]);
+        let [dx, dy, dz] = [0, 1, 2].map(|a| self.dir[a][i]);
         let prepared = Prepared {
-            origin: axes4(ray.origin),
-            dir: axes4(ray.dir),
+            origin: axes4(origin),
+            dir: [dx, dy, dz, 0.0],
             inv: [x, y, z, 0.0],
             tol: [tx, ty, tz, 0.0],
-            slack: position_slack(bounds, ray.origin),
+            slack: position_slack(bounds, origin),
         };
         let entry = traverse::Entry {
             node: from.node,

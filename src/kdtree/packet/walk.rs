@@ -42,8 +42,8 @@ impl Best {
     /// comes before the lane's best, as `Hit::is_before` orders them.
     #[inline(always)]
     pub(super) fn keep_closer(&mut self, p: &Packet, i: usize, prim: u32, h: TriangleHit) {
-        let ray = &p.rays[i];
-        let h = original_hit(ray, prim, h);
+        let ray = p.canonical(i);
+        let h = original_hit(&ray, prim, h);
         let current = Hit {
             t: self.t[i],
             prim: self.prim[i],
@@ -174,7 +174,7 @@ impl KdTree {
     /// the intervals the single ray would, and the answer stays its own.
     #[inline(always)]
     pub(super) fn lane_closest(&self, p: &Packet, i: usize, from: &Entry, best: &mut Best) {
-        let ray = &p.rays[i].ray;
+        let (t_min, t_max) = (p.t_min[i], p.t_max[i]);
         let shear = p.shear(i);
         let (prepared, from) = p.lane(i, from, &self.topo.bounds);
         let mut cull = best.cull[i];
@@ -183,7 +183,7 @@ impl KdTree {
                 self.prefetch_triangles(prims);
                 for &prim in prims {
                     let [a, b, c] = self.triangles[prim as usize];
-                    if let Some(h) = intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max) {
+                    if let Some(h) = intersect_triangle(&shear, a, b, c, t_min, t_max) {
                         best.keep_closer(p, i, prim, h);
                         *cull = best.cull[i];
                     }
@@ -195,14 +195,14 @@ impl KdTree {
     /// single-ray `NodeTree::occluded_from` from that node.
     #[inline(always)]
     pub(super) fn lane_occluded(&self, p: &Packet, i: usize, from: &Entry) -> bool {
-        let ray = &p.rays[i].ray;
+        let (t_min, t_max) = (p.t_min[i], p.t_max[i]);
         let shear = p.shear(i);
         let (prepared, from) = p.lane(i, from, &self.topo.bounds);
         self.topo.occluded_from(&prepared, from, |prims| {
             self.prefetch_triangles(prims);
             prims.iter().any(|&prim| {
                 let [a, b, c] = self.triangles[prim as usize];
-                intersect_triangle(&shear, a, b, c, ray.t_min, ray.t_max).is_some()
+                intersect_triangle(&shear, a, b, c, t_min, t_max).is_some()
             })
         })
     }
