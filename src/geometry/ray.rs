@@ -271,7 +271,7 @@ impl CanonicalRay {
 
     /// The factor `2^-e` from canonical parameters to the original's.
     #[inline(always)]
-    pub(crate) fn to_original(&self) -> f64 {
+    pub(crate) fn original_factor(&self) -> f64 {
         self.to_original
     }
 

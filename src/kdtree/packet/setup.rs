@@ -98,7 +98,7 @@ impl KdTree {
                     p.dir[a][i] = d[a];
                 }
                 (p.t_min[i], p.t_max[i]) = (c.ray.t_min, c.ray.t_max);
-                p.to_original[i] = c.to_original();
+                p.to_original[i] = c.original_factor();
                 traceable |= 1 << i;
             }
         });
