@@ -230,9 +230,9 @@ impl Packet {
         sy: [0.0; N],
         sz: [0.0; N],
         dir: [[0.0; N]; 3],
-        to_original: [1.0; N],
+        to_original: [0.0; N],
         mask: 0,
-        k: [0, 1, 2],
+        k: [0; 3],
         positive: [false; 3],
     };
 
