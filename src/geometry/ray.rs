@@ -211,28 +211,19 @@ impl CanonicalRay {
     /// packets to form many at once (a loop over lanes of calls to it
     /// vectorises): the ray's direction scaled, its interval and the
     /// factor `2^-e` to the original's parameters (`to_original`), where
-    /// `fast` says they are exactly what [`CanonicalRay::new`] gives. That holds for a traceable ray whose largest
-    /// direction component is within `2^±99` in size and whose interval
-    /// bounds are each `0`, infinite, or a normal number whose canonical
-    /// parameter is normal too; for any other ray `fast` is false and the
-    /// values are meaningless. [`CanonicalRay::from_parts`] makes the
-    /// canonical ray of them. (The tests below check it against
-    /// `CanonicalRay::new` bit for bit, over every exponent.)
+    /// `fast` says they are exactly what [`CanonicalRay::new`] gives. That
+    /// holds for a traceable ray whose largest direction component is
+    /// within `2^±99` in size and whose interval bounds are each `0`,
+    /// infinite, or a normal number whose canonical parameter is normal
+    /// too; for any other ray `fast` is false and the values are
+    /// meaningless. [`CanonicalRay::from_parts`] makes the canonical ray of
+    /// them. (The tests below check it against `CanonicalRay::new` bit for
+    /// bit, over every exponent.)
     #[inline(always)]
-    pub(crate) fn fast(
-        origin: [f32; 3],
-        dir: [f32; 3],
-        t_min: f32,
-        t_max: f32,
-    ) -> ([f32; 3], f32, f32, f64, bool) {
-        let [x, y, z] = dir;
-        let finite = origin[0].is_finite()
-            & origin[1].is_finite()
-            & origin[2].is_finite()
-            & x.is_finite()
-            & y.is_finite()
-            & z.is_finite();
-        let traceable = finite & !((x == 0.0) & (y == 0.0) & (z == 0.0)) & (t_min < t_max);
+    pub(crate) fn fast(ray: &Ray) -> ([f32; 3], f32, f32, f64, bool) {
+        let [x, y, z] = ray.dir.to_array();
+        let (t_min, t_max) = (ray.t_min, ray.t_max);
+        let traceable = ray.is_traceable();
         // The largest component's exponent: 2^e <= largest < 2^(e + 1).
         let largest = x.abs().max(y.abs()).max(z.abs());
         let field = (largest.to_bits() >> 23) as i32;
@@ -617,12 +608,7 @@ mod tests {
                         for &t_max in &ts {
                             let ray =
                                 Ray::with_interval(Vec3::new(1.0, -2.0, 3.0), dir, t_min, t_max);
-                            let (d, lo, hi, f, fast) = CanonicalRay::fast(
-                                ray.origin.to_array(),
-                                ray.dir.to_array(),
-                                t_min,
-                                t_max,
-                            );
+                            let (d, lo, hi, f, fast) = CanonicalRay::fast(&ray);
                             if !fast {
                                 continue;
                             }
@@ -643,8 +629,7 @@ mod tests {
                 for t_max in [f32::INFINITY, 1.0] {
                     let ray =
                         Ray::with_interval(Vec3::ZERO, Vec3::new(big, 0.1 * big, -big), 0.0, t_max);
-                    let (.., fast) =
-                        CanonicalRay::fast(ray.origin.to_array(), ray.dir.to_array(), 0.0, t_max);
+                    let (.., fast) = CanonicalRay::fast(&ray);
                     assert!(fast, "{ray:?}");
                     common += 1;
                 }
@@ -659,12 +644,7 @@ mod tests {
             Ray::with_interval(Vec3::ZERO, Vec3::X, 1.0, 1.0),
             Ray::with_interval(Vec3::ZERO, Vec3::X, f32::NAN, 1.0),
         ] {
-            let (.., fast) = CanonicalRay::fast(
-                ray.origin.to_array(),
-                ray.dir.to_array(),
-                ray.t_min,
-                ray.t_max,
-            );
+            let (.., fast) = CanonicalRay::fast(&ray);
             assert!(!fast, "{ray:?}");
         }
     }

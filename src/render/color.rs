@@ -74,7 +74,7 @@ impl Encoder {
         // The bucket starts at or below `linear`, so its code is at most the
         // answer, and one more when the bucket's one threshold (if any) is
         // below `linear`.
-        let up = code < 255 && self.thresholds[code.min(254)] < linear;
+        let up = code < 255 && self.thresholds[code] < linear;
         (code + up as usize) as u8
     }
 }

@@ -71,34 +71,22 @@ impl KdTree {
         let mut fast = [false; N];
         for i in 0..N {
             let r = &rays[i];
-            let (d, lo, hi, f, ok) =
-                CanonicalRay::fast(r.origin.to_array(), r.dir.to_array(), r.t_min, r.t_max);
+            let (d, t_min, t_max, f, ok) = CanonicalRay::fast(r);
             let ok = ok & (mask & (1 << i) != 0);
-            let (o, d) = if ok {
-                (r.origin.to_array(), d)
+            let fast_ray = Ray::with_interval(r.origin, Vec3::from_array(d), t_min, t_max);
+            let (ray, f) = if ok {
+                (fast_ray, f)
             } else {
-                (placeholder.origin.to_array(), placeholder.dir.to_array())
+                (placeholder, 1.0)
             };
-            for a in 0..3 {
-                p.org[a][i] = o[a];
-                p.dir[a][i] = d[a];
-            }
-            p.t_min[i] = if ok { lo } else { placeholder.t_min };
-            p.t_max[i] = if ok { hi } else { placeholder.t_max };
-            p.to_original[i] = if ok { f } else { 1.0 };
+            p.set_lane(i, &ray, f);
             fast[i] = ok;
         }
         let fast = mask_of(&fast);
         let mut traceable = fast;
         for_each_lane(mask as u32 & !fast, |i| {
             if let Some(c) = rays[i].canonical() {
-                let (o, d) = (c.ray.origin.to_array(), c.ray.dir.to_array());
-                for a in 0..3 {
-                    p.org[a][i] = o[a];
-                    p.dir[a][i] = d[a];
-                }
-                (p.t_min[i], p.t_max[i]) = (c.ray.t_min, c.ray.t_max);
-                p.to_original[i] = c.original_factor();
+                p.set_lane(i, &c.ray, c.original_factor());
                 traceable |= 1 << i;
             }
         });
@@ -235,6 +223,18 @@ impl Packet {
         k: [0; 3],
         positive: [false; 3],
     };
+
+    /// Lane `i` holds `ray`, a canonical ray of factor `to_original`.
+    #[inline(always)]
+    fn set_lane(&mut self, i: usize, ray: &Ray, to_original: f64) {
+        let (o, d) = (ray.origin.to_array(), ray.dir.to_array());
+        for a in 0..3 {
+            self.org[a][i] = o[a];
+            self.dir[a][i] = d[a];
+        }
+        (self.t_min[i], self.t_max[i]) = (ray.t_min, ray.t_max);
+        self.to_original[i] = to_original;
+    }
 
     /// Lane `i`'s origin.
     #[inline(always)]
