@@ -23,7 +23,10 @@ fn check(mesh: &crate::Mesh, rays: &[Ray]) {
     let tree = Builder::new(BuildConfig::default().with_threads(1))
         .build(mesh)
         .unwrap();
-    for (lanes, mask) in packets(rays) {
+    // Each packet also with only one half of its lanes active, and with
+    // lanes of both halves: the triangle test works on the active half alone.
+    let halves = |mask: LaneMask| [mask, mask & 0x00ff, mask & 0xff00, mask & 0x5a5a];
+    for (lanes, mask) in packets(rays).flat_map(|(l, m)| halves(m).map(|m| (l, m))) {
         let hits = tree.intersect_packet(&lanes, mask);
         let occ = tree.occluded_packet(&lanes, mask);
         // The portable kernel answers as the one picked at run time.
