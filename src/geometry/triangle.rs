@@ -118,7 +118,7 @@ impl RayShear {
     /// A vertex relative to the ray's origin, in the shear's axis order
     /// (`kx`, `ky`, `kz`).
     #[inline(always)]
-    fn relative(&self, p: Vec3) -> [f32; 3] {
+    pub(crate) fn relative(&self, p: Vec3) -> [f32; 3] {
         let r = p - self.origin;
         // `& 3` is a no-op (the axes are below 3) that drops the bounds
         // check (see `axes4`).

@@ -17,6 +17,7 @@
 //! ```
 
 mod brute;
+mod leaf;
 mod node;
 pub mod packet;
 mod stats;
@@ -29,6 +30,8 @@ pub use node::{Node, MAX_NODE_FIELD, MAX_NODE_INDEX};
 pub use stats::TreeStats;
 pub use traceable::{Layers, Traceable};
 pub use traverse::MAX_DEPTH;
+
+use std::ops::ControlFlow;
 
 use glam::Vec3;
 
@@ -164,11 +167,13 @@ impl KdTree {
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
         let c = ray.canonical()?;
         let shear = RayShear::new(&c.ray);
-        let at_leaf = |prims: &[u32]| self.prefetch_triangles(prims);
-        self.topo.intersect_canonical(&c, at_leaf, |prim| {
-            let [a, b, v] = self.triangles[prim as usize];
-            intersect_triangle(&shear, a, b, v, c.ray.t_min, c.ray.t_max)
-                .map(|h| original_hit(&c, prim, h))
+        let (t_min, t_max) = (c.ray.t_min, c.ray.t_max);
+        self.topo.intersect_canonical(&c, |prims, nearest, cull| {
+            self.prefetch_triangles(prims);
+            self.leaf_hits(&shear, t_min, t_max, prims, |prim, h| {
+                nearest.offer(original_hit(&c, prim, h), cull);
+                ControlFlow::Continue(())
+            });
         })
     }
 
@@ -179,10 +184,10 @@ impl KdTree {
             return false;
         };
         let shear = RayShear::new(&c.ray);
-        let at_leaf = |prims: &[u32]| self.prefetch_triangles(prims);
-        self.topo.occluded_canonical(&c, at_leaf, |prim| {
-            let [a, b, v] = self.triangles[prim as usize];
-            intersect_triangle(&shear, a, b, v, c.ray.t_min, c.ray.t_max).is_some()
+        let (t_min, t_max) = (c.ray.t_min, c.ray.t_max);
+        self.topo.occluded_canonical(&c, |prims| {
+            self.prefetch_triangles(prims);
+            self.leaf_hits(&shear, t_min, t_max, prims, |_, _| ControlFlow::Break(()))
         })
     }
 

@@ -153,44 +153,36 @@ impl NodeTree {
     /// kept is the nearest, ties going to the smaller primitive index.
     /// Traversal follows the ray's canonical form ([`Ray::canonical`]).
     #[inline]
-    pub fn intersect_with<F>(&self, ray: &Ray, test: F) -> Option<Hit>
+    pub fn intersect_with<F>(&self, ray: &Ray, mut test: F) -> Option<Hit>
     where
         F: FnMut(u32) -> Option<Hit>,
     {
-        self.intersect_canonical(&ray.canonical()?, |_| {}, test)
-    }
-
-    /// [`NodeTree::intersect_with`] for a ray already in canonical form;
-    /// `test` answers in the original ray's units, and `at_leaf(prims)` is
-    /// called with each leaf's primitives before they are tested (a mesh
-    /// tree prefetches their triangles there).
-    #[inline(always)]
-    pub(crate) fn intersect_canonical<L, F>(
-        &self,
-        ray: &CanonicalRay,
-        mut at_leaf: L,
-        mut test: F,
-    ) -> Option<Hit>
-    where
-        L: FnMut(&[u32]),
-        F: FnMut(u32) -> Option<Hit>,
-    {
-        let (p, root) = self.prepare(&ray.ray)?;
-        let mut best: Option<Hit> = None;
-        // The canonical parameter beyond which no hit can beat `best`.
-        let mut cull = f32::INFINITY;
-        self.closest_from(&p, root, &mut cull, |prims, cull| {
-            at_leaf(prims);
+        self.intersect_canonical(&ray.canonical()?, |prims, nearest, cull| {
             for &prim in prims {
                 if let Some(h) = test(prim) {
-                    if best.is_none_or(|b| h.is_before(&b)) {
-                        *cull = ray.last_at_most(h.t);
-                        best = Some(h);
-                    }
+                    nearest.offer(h, cull);
                 }
             }
+        })
+    }
+
+    /// [`NodeTree::intersect_with`] for a ray already in canonical form,
+    /// by leaves: `leaf(prims, nearest, cull)` tests a leaf's primitives
+    /// and offers each hit, in the original ray's units, to `nearest`
+    /// ([`Nearest::offer`], which lowers `cull`).
+    #[inline(always)]
+    pub(crate) fn intersect_canonical<F>(&self, ray: &CanonicalRay, mut leaf: F) -> Option<Hit>
+    where
+        F: FnMut(&[u32], &mut Nearest, &mut f32),
+    {
+        let (p, root) = self.prepare(&ray.ray)?;
+        let mut nearest = Nearest { ray, best: None };
+        // The canonical parameter beyond which no hit can beat the best.
+        let mut cull = f32::INFINITY;
+        self.closest_from(&p, root, &mut cull, |prims, cull| {
+            leaf(prims, &mut nearest, cull)
         });
-        best
+        nearest.best
     }
 
     /// The closest-hit traversal of the subtree of `from`: visits its cells
@@ -225,34 +217,26 @@ impl NodeTree {
     /// passes through: any-hit traversal that stops at the first hit.
     /// Traversal follows the ray's canonical form ([`Ray::canonical`]).
     #[inline]
-    pub fn occluded_with<F>(&self, ray: &Ray, test: F) -> bool
+    pub fn occluded_with<F>(&self, ray: &Ray, mut test: F) -> bool
     where
         F: FnMut(u32) -> bool,
     {
-        ray.canonical()
-            .is_some_and(|c| self.occluded_canonical(&c, |_| {}, test))
+        ray.canonical().is_some_and(|c| {
+            self.occluded_canonical(&c, |prims| prims.iter().any(|&prim| test(prim)))
+        })
     }
 
-    /// [`NodeTree::occluded_with`] for a ray already in canonical form,
-    /// with `at_leaf` as in [`NodeTree::intersect_canonical`].
+    /// [`NodeTree::occluded_with`] for a ray already in canonical form, by
+    /// leaves: true as soon as `leaf(prims)` holds for a leaf's primitives.
     #[inline(always)]
-    pub(crate) fn occluded_canonical<L, F>(
-        &self,
-        ray: &CanonicalRay,
-        mut at_leaf: L,
-        mut test: F,
-    ) -> bool
+    pub(crate) fn occluded_canonical<F>(&self, ray: &CanonicalRay, leaf: F) -> bool
     where
-        L: FnMut(&[u32]),
-        F: FnMut(u32) -> bool,
+        F: FnMut(&[u32]) -> bool,
     {
         let Some((p, root)) = self.prepare(&ray.ray) else {
             return false;
         };
-        self.occluded_from(&p, root, |prims| {
-            at_leaf(prims);
-            prims.iter().any(|&prim| test(prim))
-        })
+        self.occluded_from(&p, root, leaf)
     }
 
     /// The any-hit traversal of the subtree of `from`: true as soon as
@@ -278,6 +262,25 @@ impl NodeTree {
                 return false;
             };
             cur = next;
+        }
+    }
+}
+
+/// The nearest hit of a canonical ray so far, in the original ray's units.
+pub(crate) struct Nearest<'a> {
+    ray: &'a CanonicalRay,
+    best: Option<Hit>,
+}
+
+impl Nearest<'_> {
+    /// Keeps `h` when it comes before the best so far (nearer, or as near
+    /// with a smaller primitive index), and then lowers `cull` to the last
+    /// canonical parameter that converts to at most its `t`.
+    #[inline(always)]
+    pub(crate) fn offer(&mut self, h: Hit, cull: &mut f32) {
+        if self.best.is_none_or(|b| h.is_before(&b)) {
+            *cull = self.ray.last_at_most(h.t);
+            self.best = Some(h);
         }
     }
 }

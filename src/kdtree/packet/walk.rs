@@ -2,10 +2,12 @@
 //! step for all lanes, and the hand-off of a lone lane to the single-ray
 //! traversal.
 
+use std::ops::ControlFlow;
+
 use super::lanes::mask_le;
 use super::setup::Packet;
 use super::{for_each_lane, Lanes, DIVERGED_LANES, N};
-use crate::geometry::{intersect_triangle, Hit, TriangleHit};
+use crate::geometry::{Hit, TriangleHit};
 use crate::kdtree::traverse::{narrow_t0, narrow_t1};
 use crate::kdtree::{original_hit, KdTree, Node, MAX_DEPTH};
 
@@ -181,13 +183,11 @@ impl KdTree {
         self.topo
             .closest_from(&prepared, from, &mut cull, |prims, cull| {
                 self.prefetch_triangles(prims);
-                for &prim in prims {
-                    let [a, b, c] = self.triangles[prim as usize];
-                    if let Some(h) = intersect_triangle(&shear, a, b, c, t_min, t_max) {
-                        best.keep_closer(p, i, prim, h);
-                        *cull = best.cull[i];
-                    }
-                }
+                self.leaf_hits(&shear, t_min, t_max, prims, |prim, h| {
+                    best.keep_closer(p, i, prim, h);
+                    *cull = best.cull[i];
+                    ControlFlow::Continue(())
+                });
             });
     }
 
@@ -200,10 +200,7 @@ impl KdTree {
         let (prepared, from) = p.lane(i, from, &self.topo.bounds);
         self.topo.occluded_from(&prepared, from, |prims| {
             self.prefetch_triangles(prims);
-            prims.iter().any(|&prim| {
-                let [a, b, c] = self.triangles[prim as usize];
-                intersect_triangle(&shear, a, b, c, t_min, t_max).is_some()
-            })
+            self.leaf_hits(&shear, t_min, t_max, prims, |_, _| ControlFlow::Break(()))
         })
     }
 }
