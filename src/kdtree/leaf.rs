@@ -58,12 +58,13 @@ impl KdTree {
             }
             return false;
         }
+        // The vertices as stored, `v[vertex][axis][lane]`, zeroed once a
+        // leaf (lanes past a batch's end keep what they held, and their
+        // answers are never read); then each lane's vertices relative to the
+        // origin in the shear's axis order, the values `RayShear::relative`
+        // gives.
+        let mut v = [[[0.0f32; BATCH]; 3]; 3];
         for batch in prims.chunks(BATCH) {
-            // The vertices as stored, `v[vertex][axis][lane]` (lanes past
-            // the batch's end keep zeros, and their answers are never read);
-            // then each lane's vertices relative to the origin in the
-            // shear's axis order, the values `RayShear::relative` gives.
-            let mut v = [[[0.0f32; BATCH]; 3]; 3];
             for (j, &prim) in batch.iter().enumerate() {
                 for (k, p) in self.triangles[prim as usize].iter().enumerate() {
                     (v[k][0][j], v[k][1][j], v[k][2][j]) = (p.x, p.y, p.z);
