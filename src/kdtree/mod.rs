@@ -169,7 +169,6 @@ impl KdTree {
         let shear = RayShear::new(&c.ray);
         let (t_min, t_max) = (c.ray.t_min, c.ray.t_max);
         self.topo.intersect_canonical(&c, |prims, nearest, cull| {
-            self.prefetch_triangles(prims);
             self.leaf_hits(&shear, t_min, t_max, prims, |prim, h| {
                 nearest.offer(original_hit(&c, prim, h), cull);
                 ControlFlow::Continue(())
@@ -186,7 +185,6 @@ impl KdTree {
         let shear = RayShear::new(&c.ray);
         let (t_min, t_max) = (c.ray.t_min, c.ray.t_max);
         self.topo.occluded_canonical(&c, |prims| {
-            self.prefetch_triangles(prims);
             self.leaf_hits(&shear, t_min, t_max, prims, |_, _| ControlFlow::Break(()))
         })
     }

@@ -182,7 +182,6 @@ impl KdTree {
         let mut cull = best.cull[i];
         self.topo
             .closest_from(&prepared, from, &mut cull, |prims, cull| {
-                self.prefetch_triangles(prims);
                 self.leaf_hits(&shear, t_min, t_max, prims, |prim, h| {
                     best.keep_closer(p, i, prim, h);
                     *cull = best.cull[i];
@@ -199,7 +198,6 @@ impl KdTree {
         let shear = p.shear(i);
         let (prepared, from) = p.lane(i, from, &self.topo.bounds);
         self.topo.occluded_from(&prepared, from, |prims| {
-            self.prefetch_triangles(prims);
             self.leaf_hits(&shear, t_min, t_max, prims, |_, _| ControlFlow::Break(()))
         })
     }
