@@ -275,7 +275,7 @@ mod tests {
         let mut twisted = sphere.clone();
         twist.animate(0.3, &mut twisted).unwrap();
         // Grown by the bunny where the OBJ reader is built.
-        #[cfg_attr(not(feature = "obj"), allow(unused_mut))]
+        #[cfg_attr(not(feature = "obj"), allow(unused_mut, clippy::useless_vec))]
         let mut meshes = vec![
             sphere,
             twisted,
