@@ -15,7 +15,6 @@
 
 use std::ops::ControlFlow;
 
-use super::packet::for_each_lane;
 use super::KdTree;
 use crate::geometry::{intersect_triangle, lane_edges, LaneEdges, RayShear, TriangleHit};
 
@@ -64,15 +63,15 @@ impl KdTree {
         // origin in the shear's axis order, the values `RayShear::relative`
         // gives.
         let mut v = [[[0.0f32; BATCH]; 3]; 3];
+        let (kx, ky, kz) = (shear.kx, shear.ky, shear.kz);
+        let o = shear.origin;
+        let (ox, oy, oz) = (o[kx], o[ky], o[kz]);
         for batch in prims.chunks(BATCH) {
             for (j, &prim) in batch.iter().enumerate() {
                 for (k, p) in self.triangles[prim as usize].iter().enumerate() {
                     (v[k][0][j], v[k][1][j], v[k][2][j]) = (p.x, p.y, p.z);
                 }
             }
-            let (kx, ky, kz) = (shear.kx, shear.ky, shear.kz);
-            let o = shear.origin;
-            let (ox, oy, oz) = (o[kx], o[ky], o[kz]);
             let [a, b, c] = &v;
             let abc = |j: usize| {
                 [
@@ -102,11 +101,11 @@ impl KdTree {
                 (t[j], u[j], w[j], hits[j], exact[j]) = (h.t, h.u, h.v, h.hit, h.exact);
             }
             let (hits, exact) = (m & mask_of(&hits), m & mask_of(&exact));
-            let mut stop = false;
-            for_each_lane(hits | exact, |j| {
-                if stop {
-                    return;
-                }
+            // In lane order, so in the leaf's order.
+            let mut todo = hits | exact;
+            while todo != 0 {
+                let j = todo.trailing_zeros() as usize;
+                todo &= todo - 1;
                 let prim = batch[j];
                 let h = if hits & (1 << j) != 0 {
                     Some(TriangleHit {
@@ -118,11 +117,10 @@ impl KdTree {
                     scalar(prim)
                 };
                 if let Some(h) = h {
-                    stop = hit(prim, h).is_break();
+                    if hit(prim, h).is_break() {
+                        return true;
+                    }
                 }
-            });
-            if stop {
-                return true;
             }
         }
         false
